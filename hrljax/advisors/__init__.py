@@ -1,0 +1,1 @@
+"""Simulated human advisors: parametrised families whose kind is a grid axis."""

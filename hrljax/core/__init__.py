@@ -1,0 +1,1 @@
+"""Protocols, settings, keys and the component registry shared by everything else."""

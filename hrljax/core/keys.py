@@ -1,0 +1,58 @@
+"""Random keys: the one place where runs get their randomness (DESIGN.md property 2).
+
+A run's key depends only on (experiment seed, cell identity, replicate), never on where
+the run sits in a batch, a chunk or a device, so run *i* gives the same numbers alone
+or among 10^6 others. Inside a run, every consumer draws from its own named stream,
+folded in from the episode key, so that adding a draw in one component never shifts
+another's numbers, and two learners given the same run key (a paired comparison, see
+``pair_over`` in the experiment spec) see the same environment noise episode by
+episode.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Mapping
+from typing import Any
+
+import jax
+import numpy as np
+
+# Stream ids inside an episode. Fixed numbers: changing one changes every result.
+ENV = 0
+LEARNER = 1
+ADVISOR = 2
+EVAL = 3
+INIT = 4
+
+
+def cell_hash(settings: Mapping[str, Any]) -> int:
+    """A stable 31-bit identity of a cell from its settings (order-independent)."""
+    text = json.dumps({k: settings[k] for k in sorted(settings)}, sort_keys=True, default=repr)
+    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "little") & 0x7FFFFFFF
+
+
+def run_keys(seed: int, cell_ids: np.ndarray, replicates: np.ndarray) -> jax.Array:
+    """Keys of many runs at once: ``fold_in(fold_in(key(seed), cell_id), replicate)``."""
+    base = jax.random.key(int(seed))
+    cell_ids = np.asarray(cell_ids, dtype=np.uint32)
+    replicates = np.asarray(replicates, dtype=np.uint32)
+
+    def one(c, r):
+        return jax.random.fold_in(jax.random.fold_in(base, c), r)
+
+    return jax.jit(jax.vmap(one))(cell_ids, replicates)
+
+
+def episode_key(run_key: jax.Array, episode: jax.Array) -> jax.Array:
+    return jax.random.fold_in(run_key, episode)
+
+
+def stream(key: jax.Array, stream_id: int) -> jax.Array:
+    """The named sub-stream ``stream_id`` (ENV, LEARNER, ...) of ``key``."""
+    return jax.random.fold_in(key, stream_id)
+
+
+def step_key(key: jax.Array, step: jax.Array) -> jax.Array:
+    return jax.random.fold_in(key, step)

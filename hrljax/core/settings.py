@@ -1,0 +1,189 @@
+"""Settings: the typed, range-checked knobs of every component.
+
+Each environment, learner, advisor and trial declares its settings once, as a tuple of
+:class:`Setting`. From that one declaration hrljax
+
+* validates experiment files and ``--set`` overrides before anything compiles
+  (unknown names with a "did you mean", wrong types, values out of range);
+* splits a grid into *static* settings, which change array shapes or code and so give
+  separate compiled programs, and *dynamic* ones, which become leaves of a stacked
+  pytree and are swept by ``vmap`` inside one program (DESIGN.md property 1). Users
+  never annotate which is which: the component author marks ``static=True`` once;
+* documents the setting (``hrljax show EXPERIMENT`` prints the table).
+
+A dynamic setting reaches the jitted code as a scalar ``jnp`` array inside a plain
+``dict`` (name -> array). A dynamic ``choice`` arrives as its ``int32`` index into
+``choices``, so the choice can be a vmapped axis (e.g. the kind of a simulated advisor)
+and the code selects with ``jnp.where``/``lax.switch``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hrljax.core.errors import SpecError, did_you_mean
+
+KINDS = ("float", "int", "bool", "choice")
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One knob of a component.
+
+    ``lo``/``hi`` bound the value (inclusive unless ``lo_open``/``hi_open``);
+    ``static`` marks a setting that changes shapes or code; ``source`` says where the
+    default comes from (a paper section, or "assumption" with the reason in ``doc``).
+    """
+
+    name: str
+    default: Any
+    kind: str
+    doc: str
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+    choices: tuple[str, ...] = ()
+    static: bool = False
+    unit: str = ""
+    source: str = ""
+
+    def __post_init__(self):
+        if self.kind not in KINDS:
+            raise ValueError(f"setting {self.name}: unknown kind {self.kind!r}")
+        if self.kind == "choice" and self.default not in self.choices:
+            raise ValueError(f"setting {self.name}: default {self.default!r} not in choices")
+
+    # -- text -------------------------------------------------------------------------
+    def allowed(self) -> str:
+        """The allowed values in words, for error messages and ``hrljax show``."""
+        if self.kind == "bool":
+            return "true or false"
+        if self.kind == "choice":
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        what = "a number" if self.kind == "float" else "a whole number"
+        if self.lo is None and self.hi is None:
+            return what
+        left = "(" if self.lo_open else "["
+        right = ")" if self.hi_open else "]"
+        lo = "-inf" if self.lo is None else _fmt(self.lo)
+        hi = "inf" if self.hi is None else _fmt(self.hi)
+        if self.hi is None and not self.lo_open:
+            return f"{what} >= {lo}"
+        if self.hi is None:
+            return f"{what} > {lo}"
+        return f"{what} in {left}{lo}, {hi}{right}"
+
+    # -- checking ---------------------------------------------------------------------
+    def check(self, value: Any, path: str) -> Any:
+        """Return ``value`` normalised to this setting's Python type, or raise SpecError."""
+        bad = f"{path} = {value!r} is not allowed: {path} must be {self.allowed()}"
+        if self.kind == "bool":
+            if isinstance(value, (bool, np.bool_)):
+                return bool(value)
+            raise SpecError(bad)
+        if self.kind == "choice":
+            if isinstance(value, str) and value in self.choices:
+                return value
+            hint = did_you_mean(value, self.choices) if isinstance(value, str) else ""
+            raise SpecError(bad + hint)
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
+            raise SpecError(bad)
+        if self.kind == "int":
+            if isinstance(value, float) and not value.is_integer():
+                raise SpecError(bad)
+            value = int(value)
+        else:
+            value = float(value)
+            if not math.isfinite(value):
+                raise SpecError(bad)
+        if self.lo is not None and (value < self.lo or (self.lo_open and value == self.lo)):
+            raise SpecError(bad)
+        if self.hi is not None and (value > self.hi or (self.hi_open and value == self.hi)):
+            raise SpecError(bad)
+        return value
+
+    def to_leaf(self, value: Any) -> np.ndarray:
+        """The value as the array leaf the jitted code receives (dynamic settings only)."""
+        if self.kind == "float":
+            return np.float32(value)
+        if self.kind == "int":
+            return np.int32(value)
+        if self.kind == "bool":
+            return np.bool_(value)
+        return np.int32(self.choices.index(value))
+
+
+def _fmt(x: float) -> str:
+    return f"{x:g}"
+
+
+def Float(name, default, doc, lo=None, hi=None, **kw) -> Setting:
+    return Setting(name=name, default=float(default), kind="float", doc=doc, lo=lo, hi=hi, **kw)
+
+
+def Int(name, default, doc, lo=None, hi=None, **kw) -> Setting:
+    return Setting(name=name, default=int(default), kind="int", doc=doc, lo=lo, hi=hi, **kw)
+
+
+def Bool(name, default, doc, **kw) -> Setting:
+    return Setting(name=name, default=bool(default), kind="bool", doc=doc, **kw)
+
+
+def Choice(name, default, choices: Sequence[str], doc, **kw) -> Setting:
+    return Setting(name=name, default=default, kind="choice", doc=doc, choices=tuple(choices), **kw)
+
+
+# Probabilities and discount-like rates share one range; a helper keeps the text uniform.
+def Prob(name, default, doc, **kw) -> Setting:
+    return Float(name, default, doc, lo=0.0, hi=1.0, **kw)
+
+
+@dataclass(frozen=True)
+class Schema:
+    """The settings of one component, by name."""
+
+    settings: tuple[Setting, ...] = field(default_factory=tuple)
+
+    def __post_init__(self):
+        names = [s.name for s in self.settings]
+        if len(set(names)) != len(names):
+            raise ValueError(f"duplicate setting names in {names}")
+
+    def __iter__(self):
+        return iter(self.settings)
+
+    def __contains__(self, name: str) -> bool:
+        return any(s.name == name for s in self.settings)
+
+    def __getitem__(self, name: str) -> Setting:
+        for s in self.settings:
+            if s.name == name:
+                return s
+        raise KeyError(name)
+
+    def names(self) -> list[str]:
+        return [s.name for s in self.settings]
+
+    def defaults(self) -> dict[str, Any]:
+        return {s.name: s.default for s in self.settings}
+
+    def static_part(self, values: Mapping[str, Any]) -> dict[str, Any]:
+        return {s.name: values[s.name] for s in self.settings if s.static}
+
+    def dynamic_leaves(self, values: Mapping[str, Any]) -> dict[str, np.ndarray]:
+        return {s.name: s.to_leaf(values[s.name]) for s in self.settings if not s.static}
+
+
+def merge_schemas(*schemas: Schema) -> Schema:
+    """One schema from several (a learner that extends another adds its own settings)."""
+    out: dict[str, Setting] = {}
+    for sch in schemas:
+        for s in sch:
+            out[s.name] = s
+    return Schema(tuple(out.values()))

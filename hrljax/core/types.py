@@ -1,0 +1,172 @@
+"""The functional contracts shared by every environment, learner, advisor and trial.
+
+Components are *stateless* Python objects built once per compiled program from their
+static settings; everything that varies between runs (state, keys, dynamic settings)
+is passed in and returned as pytrees, so a whole experiment is ``jit(vmap(trial))``.
+The shapes follow gymnax (env params explicit) and optax (pairs of pure functions):
+
+    obs, state = env.reset(key, params)
+    obs, state, reward, done, info = env.step(key, state, action, params)
+    env.action_mask(state, params) -> bool[num_actions]
+
+    lstate = learner.init(key, env.spec, hp)
+    lstate = learner.begin_episode(key, lstate, ctx, hp)
+    action, greedy = learner.act(key, lstate, obs, mask, hp)
+    lstate = learner.update(lstate, transition, hp)   # no-op when transition.valid is False
+    lstate, metrics = learner.end_episode(key, lstate, ctx, episode_metrics, hp)
+
+    astate = advisor.init(key, aparams)
+    advice, astate = advisor.advise(key, astate, context, aparams)
+
+``params``/``hp``/``aparams`` are plain dicts of scalar arrays, one entry per dynamic
+setting of the component (see :mod:`hrljax.core.settings`); static settings live on
+the object as ``self.static``.
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, ClassVar, NamedTuple
+
+import jax
+
+from hrljax.core.settings import Schema
+
+Params = Mapping[str, jax.Array]
+
+
+@dataclass(frozen=True)
+class EnvSpec:
+    """What a learner needs to know of an environment to size its tables."""
+
+    num_states: int
+    num_actions: int
+
+
+@dataclass(frozen=True)
+class MetricSpec:
+    """One per-episode metric: how it is made from per-step values and what it means.
+
+    ``agg`` is ``"sum"`` (summed over the steps taken), ``"last"`` (its value at the
+    episode's last step) or ``"episode"`` (produced once per episode by a learner).
+    ``better`` is +1 where higher is better, -1 where lower is, 0 where neither.
+    """
+
+    name: str
+    agg: str
+    doc: str
+    unit: str = ""
+    better: int = 0
+
+
+class Transition(NamedTuple):
+    """One step seen by a learner's ``update``.
+
+    ``next_action`` and ``next_greedy`` are the action already chosen in ``next_obs``
+    and whether it was greedy (Watkins' trace cut needs them; one-step learners ignore
+    them). ``terminal`` means the episode ended in a true terminal state (no
+    bootstrap); a time-limit ending is ``truncated`` and bootstraps. Episodes are
+    fixed-length scans: after an episode ends the trial keeps calling ``update`` with
+    ``valid = False``, which must leave the learner state unchanged (cheaply: a learner
+    should gate its writes, not copy its whole state).
+    """
+
+    obs: jax.Array
+    action: jax.Array
+    reward: jax.Array
+    next_obs: jax.Array
+    terminal: jax.Array
+    truncated: jax.Array
+    next_action: jax.Array
+    next_greedy: jax.Array
+    next_mask: jax.Array
+    valid: jax.Array
+
+
+class EpisodeContext(NamedTuple):
+    """Where in the run an episode sits (0-based ``index`` of ``total``)."""
+
+    index: jax.Array
+    total: int
+
+
+class Component:
+    """Base of every registered component.
+
+    Subclasses set ``kind``, ``name`` and ``schema`` and receive their resolved static
+    settings as ``self.static``. ``resolve_static`` may fill in static settings that
+    are derived from the grid (for instance a buffer length from the largest decay rate
+    swept) before the object is built.
+    """
+
+    kind: ClassVar[str] = ""
+    name: ClassVar[str] = ""
+    schema: ClassVar[Schema] = Schema()
+    summary: ClassVar[str] = ""
+
+    def __init__(self, static: Mapping[str, Any] | None = None):
+        merged = {s.name: s.default for s in self.schema if s.static}
+        merged.update(static or {})
+        self.static = merged
+
+    @classmethod
+    def build(cls, static: Mapping[str, Any]) -> "Component":
+        """The object for these static settings (a backend switch may pick a subclass)."""
+        return cls(static)
+
+    @classmethod
+    def resolve_static(cls, static: dict[str, Any], dynamic_values: Mapping[str, list]) -> dict[str, Any]:
+        """Derived static settings. ``dynamic_values`` maps each dynamic setting to every
+        value it takes in this program's cells. Default: nothing derived."""
+        return static
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.static})"
+
+
+class Env(Component, abc.ABC):
+    kind = "env"
+    metrics: ClassVar[tuple[MetricSpec, ...]] = ()
+
+    @property
+    @abc.abstractmethod
+    def spec(self) -> EnvSpec: ...
+
+    @abc.abstractmethod
+    def reset(self, key, params): ...
+
+    @abc.abstractmethod
+    def step(self, key, state, action, params): ...
+
+    @abc.abstractmethod
+    def action_mask(self, state, params): ...
+
+
+class Learner(Component):
+    kind = "learner"
+    metrics: ClassVar[tuple[MetricSpec, ...]] = ()
+    uses_advisor: ClassVar[bool] = False
+
+    def begin_episode(self, key, lstate, ctx: EpisodeContext, hp):
+        return lstate
+
+    def end_episode(self, key, lstate, ctx: EpisodeContext, episode_metrics, hp):
+        return lstate, {}
+
+
+class Advisor(Component):
+    kind = "advisor"
+
+
+class Trial(Component, abc.ABC):
+    kind = "trial"
+
+    @abc.abstractmethod
+    def metric_specs(self, env: Env, learner: Learner) -> tuple[MetricSpec, ...]: ...
+
+    @abc.abstractmethod
+    def make(self, env: Env, learner: Learner, advisor: Advisor | None):
+        """Return ``trial(key, params) -> dict[str, f32[episodes]]`` (pure, jittable),
+        ``params`` being ``{"env": ..., "learner": ..., "advisor": ..., "trial": ...}``."""

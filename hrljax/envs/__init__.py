@@ -1,0 +1,1 @@
+"""Environments: pure JAX functions over explicit state and params (gymnax style)."""

@@ -1,0 +1,1 @@
+"""Trials: how a learner, an environment and an advisor meet for one whole run."""

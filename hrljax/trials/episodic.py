@@ -1,0 +1,107 @@
+"""The episodic trial: a learner meets an environment for a fixed number of episodes.
+
+``trial(key, params) -> metrics`` is the whole run of one seed in one cell, written as a
+``lax.scan`` over episodes around a ``lax.scan`` over steps (DESIGN.md property 3), so
+``vmap`` of it is a whole experiment. Each episode is a fixed-length scan of the
+environment's horizon; once the episode is over the remaining steps are masked (the
+environment state is frozen and the learner receives ``valid = False`` transitions).
+
+Per-episode metrics: ``reward`` (the sum of the step rewards; for bag shaking this is
+R_n of Eq. 7), ``steps`` (actions taken), every metric the environment declares
+(aggregated over the steps taken as the environment says: summed, or its last value)
+and every metric the learner returns from ``end_episode``.
+
+Keys: episode ``e`` of a run uses ``fold_in(run_key, e)`` and from it the named streams
+of :mod:`hrljax.core.keys` (environment, learner, advisor), so episode ``e`` of two
+learners run with the same run key sees the same environment noise.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+from jax import lax
+
+from hrljax.core import keys
+from hrljax.core.registry import register
+from hrljax.core.settings import Int, Schema
+from hrljax.core.tree import tree_where
+from hrljax.core.types import EpisodeContext, MetricSpec, Trial, Transition
+
+BASE_METRICS = (
+    MetricSpec("reward", "sum", "return of the episode (sum of step rewards)", "", +1),
+    MetricSpec("steps", "sum", "actions taken in the episode", "", 0),
+)
+
+
+@register
+class EpisodicTrial(Trial):
+    name = "episodic"
+    schema = Schema((
+        Int("episodes", 50, lo=1, hi=1_000_000, static=True, source="CQ paper Sec. 4.4",
+            doc="learning episodes per run (the papers' M = 50)"),
+    ))
+    summary = "fixed number of learning episodes, per-episode metrics"
+
+    def metric_specs(self, env, learner):
+        return BASE_METRICS + tuple(env.metrics) + tuple(learner.metrics)
+
+    def make(self, env, learner, advisor=None):
+        n_episodes = int(self.static["episodes"])
+        horizon = env.max_steps
+        env_metrics = tuple(env.metrics)
+
+        def learner_params(params):
+            lp = params["learner"]
+            if learner.uses_advisor:
+                lp = dict(lp, advisor=params["advisor"])
+            return lp
+
+        def run_episode(run_key, lstate, e, ep, lp):
+            ekey = keys.episode_key(run_key, e)
+            env_key, l_key = keys.stream(ekey, keys.ENV), keys.stream(ekey, keys.LEARNER)
+            ctx = EpisodeContext(e, n_episodes)
+            lstate = learner.begin_episode(keys.stream(ekey, keys.ADVISOR), lstate, ctx, lp)
+            obs, es = env.reset(env_key, ep)
+            mask = env.action_mask(es, ep)
+            action, greedy = learner.act(keys.step_key(l_key, 0), lstate, obs, mask, lp)
+
+            sums = {m.name: jnp.float32(0.0) for m in env_metrics if m.agg == "sum"}
+            lasts = {m.name: jnp.float32(0.0) for m in env_metrics if m.agg == "last"}
+            carry0 = (es, obs, action, lstate, jnp.bool_(True), jnp.float32(0.0), jnp.float32(0.0), sums, lasts)
+
+            def step(carry, t):
+                es, obs, action, lstate, active, ret, steps, sums, lasts = carry
+                nobs, nes, reward, terminal, info = env.step(keys.step_key(env_key, t), es, action, ep)
+                truncated = info["truncated"]
+                nmask = env.action_mask(nes, ep)
+                naction, ngreedy = learner.act(keys.step_key(l_key, t + 1), lstate, nobs, nmask, lp)
+                tr = Transition(obs, action, reward, nobs, terminal, truncated, naction, ngreedy, nmask, active)
+                lstate = learner.update(lstate, tr, lp)
+                gate = active.astype(jnp.float32)
+                sums = {k: v + gate * info[k] for k, v in sums.items()}
+                lasts = {k: jnp.where(active, info[k], v) for k, v in lasts.items()}
+                es = tree_where(active, nes, es)
+                carry = (
+                    es, nobs, naction, lstate, active & ~(terminal | truncated),
+                    ret + gate * reward, steps + gate, sums, lasts,
+                )
+                return carry, None
+
+            carry, _ = lax.scan(step, carry0, jnp.arange(horizon))
+            _, _, _, lstate, _, ret, steps, sums, lasts = carry
+            metrics = {"reward": ret, "steps": steps, **sums, **lasts}
+            lstate, extra = learner.end_episode(keys.stream(ekey, keys.ADVISOR), lstate, ctx, metrics, lp)
+            return lstate, {**metrics, **extra}
+
+        def trial(run_key, params):
+            ep, lp = params["env"], learner_params(params)
+            lstate = learner.init(keys.stream(run_key, keys.INIT), env.spec, lp)
+
+            def body(lstate, e):
+                return run_episode(run_key, lstate, e, ep, lp)
+
+            _, metrics = lax.scan(body, lstate, jnp.arange(n_episodes))
+            return {k: v.astype(jnp.float32) for k, v in metrics.items()}
+
+        return trial
+
