@@ -145,9 +145,17 @@ class Env(Component, abc.ABC):
 
 
 class Learner(Component):
+    """A learner. One that consults a simulated human sets ``uses_advisor`` and gets the
+    advisor object through ``bind``; the trial then also passes the advisor's dynamic
+    settings to every hook as ``hp["advisor"]``."""
+
     kind = "learner"
     metrics: ClassVar[tuple[MetricSpec, ...]] = ()
     uses_advisor: ClassVar[bool] = False
+
+    def bind(self, advisor: "Advisor | None") -> "Learner":
+        """This learner with ``advisor`` attached (learners without one ignore it)."""
+        return self
 
     def begin_episode(self, key, lstate, ctx: EpisodeContext, hp):
         return lstate

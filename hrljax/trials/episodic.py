@@ -48,6 +48,7 @@ class EpisodicTrial(Trial):
     def make(self, env, learner, advisor=None):
         n_episodes = int(self.static["episodes"])
         horizon = env.max_steps
+        learner = learner.bind(advisor) if learner.uses_advisor else learner
         env_metrics = tuple(env.metrics)
 
         def learner_params(params):
