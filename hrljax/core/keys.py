@@ -33,16 +33,16 @@ def cell_hash(settings: Mapping[str, Any]) -> int:
     return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "little") & 0x7FFFFFFF
 
 
-def run_keys(seed: int, cell_ids: np.ndarray, replicates: np.ndarray) -> jax.Array:
-    """Keys of many runs at once: ``fold_in(fold_in(key(seed), cell_id), replicate)``."""
-    base = jax.random.key(int(seed))
-    cell_ids = np.asarray(cell_ids, dtype=np.uint32)
-    replicates = np.asarray(replicates, dtype=np.uint32)
+def run_key(seed, key_id, replicate) -> jax.Array:
+    """The key of one run: ``fold_in(fold_in(key(seed), key_id), replicate)`` (traceable)."""
+    return jax.random.fold_in(jax.random.fold_in(jax.random.key(seed), key_id), replicate)
 
-    def one(c, r):
-        return jax.random.fold_in(jax.random.fold_in(base, c), r)
 
-    return jax.jit(jax.vmap(one))(cell_ids, replicates)
+def run_keys(seed: int, key_ids: np.ndarray, replicates: np.ndarray) -> jax.Array:
+    """Keys of many runs at once (for notebooks and tests; the runner calls ``run_key``)."""
+    n = len(replicates)
+    seeds = np.full(n, seed, np.uint32)
+    return jax.jit(jax.vmap(run_key))(seeds, np.asarray(key_ids, np.uint32), np.asarray(replicates, np.uint32))
 
 
 def episode_key(run_key: jax.Array, episode: jax.Array) -> jax.Array:

@@ -1,0 +1,190 @@
+"""``hrljax``: list, show, run, tabulate and benchmark experiments.
+
+    hrljax list                                  experiments shipped in experiments/
+    hrljax show q_lambda_bag_shake               its settings, grid and the paper's numbers
+    hrljax run q_lambda_bag_shake                run it (CPU: minutes), print the table
+    hrljax run q_lambda_bag_shake --seeds 4096 --set learner.alpha=[0.02,0.05,0.1] --out results/qlam
+    hrljax table results/qlam                    the table again, from disk
+    hrljax bench q_lambda_bag_shake --runs 1,1000,10000
+
+Bad input (an unknown setting, a value out of range, a bad flag) prints one message
+naming the setting and what is allowed, and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from hrljax.core.errors import HrljaxError, SpecError
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="hrljax", description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    sub.add_parser("list", help="list the experiments shipped in experiments/")
+
+    s = sub.add_parser("show", help="show an experiment's settings, grid and paper numbers")
+    s.add_argument("experiment", help="experiment name or path to a .toml file")
+    s.add_argument("--set", action="append", default=[], metavar="SECTION.SETTING=VALUE")
+
+    r = sub.add_parser("run", help="run an experiment and print its convergence table")
+    r.add_argument("experiment", help="experiment name (see 'hrljax list') or path to a .toml file")
+    r.add_argument("--seeds", type=int, default=None, metavar="N", help="replicates per grid cell")
+    r.add_argument("--seed", type=int, default=None, metavar="S", help="experiment seed")
+    r.add_argument("--set", action="append", default=[], metavar="SECTION.SETTING=VALUE",
+                   help="override a setting; a list value (e.g. [0.1,0.2]) makes it a grid axis")
+    r.add_argument("--out", type=Path, default=None, metavar="DIR", help="results folder (default results/<name>)")
+    r.add_argument("--chunk-size", type=int, default=None, metavar="N", help="runs per compiled call")
+    r.add_argument("--max-memory", default=None, metavar="SIZE", help="memory budget per device, e.g. 8GB")
+    r.add_argument("--fresh", action="store_true", help="replace results already in --out")
+    r.add_argument("--quiet", action="store_true", help="no progress output")
+    r.add_argument("--distributed", action="store_true",
+                   help="call jax.distributed.initialize() first (one process per host)")
+
+    t = sub.add_parser("table", help="print (and rewrite) the tables of a results folder")
+    t.add_argument("results", type=Path, help="a results folder written by 'hrljax run'")
+
+    b = sub.add_parser("bench", help="agent-steps per second against a plain NumPy loop")
+    b.add_argument("experiment", help="experiment name or .toml path (its first program is timed)")
+    b.add_argument("--runs", default="1,1000", help="comma-separated run counts, e.g. 1,1000,10000")
+    b.add_argument("--numpy-runs", type=int, default=2, help="runs of the NumPy baseline (it is slow)")
+    b.add_argument("--episodes", type=int, default=None, help="override trial.episodes for the timing")
+    b.add_argument("--set", action="append", default=[], metavar="SECTION.SETTING=VALUE")
+    b.add_argument("--out", type=Path, default=None, metavar="FILE", help="append the result as JSON lines")
+    return p
+
+
+def _console():
+    from rich.console import Console
+
+    return Console(stderr=True)
+
+
+def cmd_list(args) -> int:
+    from hrljax.experiment.spec import available_experiments, load_spec
+
+    found = available_experiments()
+    if not found:
+        print("no experiments found (looked in ./experiments and the package's experiments/)")
+        return 0
+    width = max(len(n) for n in found)
+    for name, path in found.items():
+        try:
+            spec = load_spec(path)
+            print(f"{name:<{width}}  {spec.title}")
+        except HrljaxError as exc:
+            print(f"{name:<{width}}  (invalid: {exc})")
+    return 0
+
+
+def cmd_show(args) -> int:
+    from hrljax.core import registry
+    from hrljax.experiment.grid import resolve
+    from hrljax.experiment.spec import load_spec
+
+    spec = load_spec(args.experiment, overrides=args.set)
+    grid = resolve(spec)
+    print(f"{spec.name}: {spec.title}")
+    if spec.paper:
+        print(f"paper: {spec.paper}")
+    if spec.description:
+        print(spec.description.strip())
+    print(f"\n{len(grid.cells)} cells x {spec.replicates} replicates = {grid.n_runs} runs, "
+          f"{len(grid.groups)} compiled program(s), seed {spec.seed}")
+    for a in grid.axes:
+        print(f"  axis {a.path}: {list(a.values)}")
+    for g in grid.groups:
+        print(f"  program {g.index + 1}: {g.describe()} ({len(g.cells)} cells)")
+    for kind in ("env", "learner", "advisor", "trial"):
+        names = sorted({c.settings.get(f"{kind}.name") for c in grid.cells} - {None})
+        for name in names:
+            cls = registry.lookup(kind, name)
+            cell = next(c for c in grid.cells if c.settings.get(f"{kind}.name") == name)
+            print(f"\n[{kind}] {name}: {cls.summary}")
+            for s in cls.schema:
+                val = cell.settings[f"{kind}.{s.name}"]
+                swept = any(a.kind == kind and a.key == s.name for a in grid.axes)
+                tag = "static " if s.static else ""
+                print(f"  {s.name:<20} = {val!r:<12} {'(grid axis) ' if swept else ''}{tag}{s.allowed()}"
+                      f"{'; ' + s.unit if s.unit else ''}. {s.doc}" + (f" [{s.source}]" if s.source else ""))
+    if spec.claims:
+        print("\nthe paper's numbers:")
+        for c in spec.claims:
+            print(f"  {c.claim}: {c.value:g} ({c.stat}, {c.window}, {c.where or 'all cells'})")
+    return 0
+
+
+def cmd_run(args) -> int:
+    from hrljax.experiment.runner import RunOptions, parse_memory, run_experiment
+    from hrljax.experiment.spec import load_spec
+
+    if args.seeds is not None and args.seeds < 1:
+        raise SpecError(f"--seeds {args.seeds}: must be at least 1")
+    spec = load_spec(args.experiment, overrides=args.set, replicates=args.seeds, seed=args.seed)
+    if args.distributed:
+        import jax
+
+        jax.distributed.initialize()
+    opts = RunOptions(out=args.out, chunk_size=args.chunk_size,
+                      max_memory=parse_memory(args.max_memory) if args.max_memory else None,
+                      fresh=args.fresh, progress=not args.quiet)
+    console = _console()
+    try:
+        result = run_experiment(spec, opts, console=console)
+    except KeyboardInterrupt:
+        print("\ninterrupted: finished chunks are saved; rerun the same command to compute only the rest",
+              file=sys.stderr)
+        return 130
+    text = (result.out / "summary.md").read_text()
+    print(text)
+    if result.nonfinite_runs:
+        print(f"warning: {result.nonfinite_runs} run(s) produced NaN/inf; see {result.out / 'problems.csv'}",
+              file=sys.stderr)
+    print(f"results in {result.out}/ (runs.parquet, summary.csv, summary.md, curves.png, meta.json)",
+          file=sys.stderr)
+    return 0
+
+
+def cmd_table(args) -> int:
+    from hrljax.experiment.reduce import write_summary
+
+    print(write_summary(args.results))
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from hrljax.bench import run_bench
+
+    runs = []
+    for part in args.runs.split(","):
+        try:
+            runs.append(int(float(part)))
+        except ValueError:
+            raise SpecError(f"--runs {args.runs!r}: expected comma-separated numbers, e.g. 1,1000") from None
+    if any(r < 1 for r in runs):
+        raise SpecError(f"--runs {args.runs!r}: every count must be >= 1")
+    run_bench(args.experiment, runs, numpy_runs=args.numpy_runs, episodes=args.episodes,
+              overrides=args.set, out=args.out)
+    return 0
+
+
+COMMANDS = {"list": cmd_list, "show": cmd_show, "run": cmd_run, "table": cmd_table, "bench": cmd_bench}
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
+    try:
+        return COMMANDS[args.command](args)
+    except HrljaxError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,267 @@
+"""From an experiment spec to cells, static groups and stacked parameters.
+
+* A **cell** is one point of the grid: the full, resolved settings of every component it
+  uses. Settings that do not apply to a cell's components (a CQ-only threshold in a
+  Q(lambda) cell, advisor settings for a learner that consults no advisor) are not part
+  of it, and cells that become identical are merged.
+* A **group** is the set of cells that share every *static* setting (component names
+  and settings declared ``static=True``): one compiled program. Dynamic settings become
+  stacked array leaves and are vmapped (DESIGN.md property 1); the user never says
+  which is which.
+* A **run** is (cell, replicate); its key comes from ``(seed, key_id, replicate)``
+  (:mod:`hrljax.core.keys`), where ``key_id`` hashes the cell's settings minus those named
+  in ``experiment.pair_over``.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hrljax.core import keys, registry
+from hrljax.core.errors import SpecError, did_you_mean
+from hrljax.core.types import Component
+from hrljax.experiment.spec import COMPONENT_KINDS, ExperimentSpec, setting_for
+
+
+@dataclass(frozen=True)
+class Axis:
+    path: str  # where it was given: "learner.name", "learner.alpha", "learner.cq_lambda.threshold"
+    column: str  # its column in results: "learner", "learner.alpha", "learner.threshold"
+    kind: str
+    component: str | None  # set when the axis applies to one named component only
+    key: str
+    values: tuple
+
+
+@dataclass
+class Cell:
+    index: int
+    settings: dict[str, Any]  # "kind.name" and "kind.setting" of every component used
+    label: dict[str, Any]  # axis column -> value (None where the axis does not apply)
+    cell_id: int
+    key_id: int
+    group: int = -1
+
+    def component(self, kind: str) -> str | None:
+        return self.settings.get(f"{kind}.name")
+
+    def describe(self) -> str:
+        parts = [f"{k}={v}" for k, v in self.label.items() if v is not None]
+        return ", ".join(parts) or "(single cell)"
+
+
+@dataclass
+class Group:
+    """Cells that compile into one program."""
+
+    index: int
+    classes: dict[str, type]  # kind -> component class (only the kinds used)
+    static: dict[str, dict[str, Any]]  # kind -> resolved static settings
+    cells: list[Cell] = field(default_factory=list)
+
+    def build(self) -> dict[str, Component]:
+        return {kind: cls.build(self.static[kind]) for kind, cls in self.classes.items()}
+
+    def stacked_params(self, cell_rows: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
+        """Dynamic settings for runs whose cells are ``self.cells[cell_rows[i]]``."""
+        out: dict[str, dict[str, np.ndarray]] = {}
+        for kind, cls in self.classes.items():
+            leaves = {}
+            for s in cls.schema:
+                if s.static:
+                    continue
+                per_cell = np.array([s.to_leaf(c.settings[f"{kind}.{s.name}"]) for c in self.cells])
+                leaves[s.name] = per_cell[cell_rows]
+            out[kind] = leaves
+        out.setdefault("advisor", {})
+        return out
+
+    def describe(self) -> str:
+        names = [f"{k}={cls.name}" for k, cls in self.classes.items()]
+        statics = [f"{k}.{n}={v}" for k, st in self.static.items() for n, v in st.items()]
+        return ", ".join(names + statics)
+
+
+@dataclass
+class Grid:
+    spec: ExperimentSpec
+    axes: list[Axis]
+    cells: list[Cell]
+    groups: list[Group]
+
+    @property
+    def replicates(self) -> int:
+        return self.spec.replicates
+
+    @property
+    def columns(self) -> list[str]:
+        seen: list[str] = []
+        for a in self.axes:
+            if a.column not in seen:
+                seen.append(a.column)
+        return seen
+
+    @property
+    def n_runs(self) -> int:
+        return len(self.cells) * self.replicates
+
+
+def _uses_advisor(learner_cls, trial_cls) -> bool:
+    return bool(getattr(learner_cls, "uses_advisor", False) or getattr(trial_cls, "uses_advisor", False))
+
+
+def _as_list(v):
+    return list(v) if isinstance(v, list) else [v]
+
+
+def resolve(spec: ExperimentSpec) -> Grid:
+    """Validate every component setting and expand the grid (see module docstring)."""
+    sections = spec.components
+
+    # 1. the components chosen for each kind
+    choices: dict[str, list[str]] = {}
+    for kind, sec in sections.items():
+        names = _as_list(sec["name"])
+        if not names:
+            raise SpecError(f"{kind}.name = [] is an empty grid axis: give at least one {kind}")
+        for n in names:
+            if not isinstance(n, str):
+                raise SpecError(f"{kind}.name = {n!r} must be a string naming a {kind}")
+            registry.lookup(kind, n, where=f"{kind}.name")
+        if len(set(names)) != len(names):
+            raise SpecError(f"{kind}.name lists a {kind} twice: {names}")
+        choices[kind] = names
+
+    # 2. every setting entry, checked against every component it applies to
+    entries = []  # (path, kind, component|None, key, values(list), is_axis)
+    for kind, sec in sections.items():
+        for key, val in sec.items():
+            if key == "name":
+                continue
+            if isinstance(val, dict):
+                if key not in choices[kind]:
+                    known = registry.names(kind)
+                    if key in known:
+                        raise SpecError(f"[{kind}.{key}] gives settings for {kind} '{key}', which this "
+                                        f"experiment does not use ({kind}.name = {sec['name']!r})")
+                    raise SpecError(f"[{kind}.{key}] is neither a setting nor a chosen {kind}"
+                                    f"{did_you_mean(key, choices[kind])}")
+                for k2, v2 in val.items():
+                    if isinstance(v2, dict):
+                        raise SpecError(f"{kind}.{key}.{k2} must be a value or a list of values, not a table")
+                    entries.append((f"{kind}.{key}.{k2}", kind, key, k2, v2))
+            else:
+                entries.append((f"{kind}.{key}", kind, None, key, val))
+
+    checked = []
+    for path, kind, comp, key, val in entries:
+        targets = [comp] if comp else choices[kind]
+        is_axis = isinstance(val, list)
+        values = _as_list(val)
+        if is_axis and not values:
+            raise SpecError(f"{path} = [] is an empty grid axis: give at least one value")
+        having = [t for t in targets if key in registry.lookup(kind, t).schema]
+        if having and len(having) < len(targets):
+            lacking = [t for t in targets if t not in having][0]
+            raise SpecError(f"{path} is not a setting of {kind} '{lacking}'; a setting that only some of the "
+                            f"chosen {kind}s have goes under [{kind}.<name>], e.g. [{kind}.{having[0]}]")
+        normalised = None
+        for name in targets:
+            cls = registry.lookup(kind, name)
+            setting = setting_for(cls.schema, key, path, f"{kind} '{name}'")
+            vals = [setting.check(v, path) for v in values]
+            normalised = vals if normalised is None else normalised
+        if len(set(map(repr, normalised))) != len(normalised):
+            raise SpecError(f"{path} lists a value twice: {values}")
+        checked.append((path, kind, comp, key, normalised, is_axis))
+
+    # 3. the axes (component lists first, then settings, in file order)
+    axes: list[Axis] = []
+    for kind in COMPONENT_KINDS:
+        if kind in sections and isinstance(sections[kind]["name"], list):
+            axes.append(Axis(f"{kind}.name", kind, kind, None, "name", tuple(choices[kind])))
+    for path, kind, comp, key, vals, is_axis in checked:
+        if is_axis:
+            axes.append(Axis(path, f"{kind}.{key}", kind, comp, key, tuple(vals)))
+    scalars = [(path, kind, comp, key, vals[0]) for path, kind, comp, key, vals, is_axis in checked if not is_axis]
+
+    # 4. the cartesian product, resolved per cell, with merging of identical cells
+    cells: list[Cell] = []
+    seen: dict[str, int] = {}
+    any_advisor_used = False
+    for combo in itertools.product(*[a.values for a in axes]) if axes else [()]:
+        chosen = {kind: choices[kind][0] for kind in sections}
+        for a, v in zip(axes, combo):
+            if a.key == "name":
+                chosen[a.kind] = v
+        used = [k for k in COMPONENT_KINDS if k in sections]
+        learner_cls = registry.lookup("learner", chosen["learner"])
+        trial_cls = registry.lookup("trial", chosen["trial"])
+        if "advisor" in used and not _uses_advisor(learner_cls, trial_cls):
+            used.remove("advisor")
+        any_advisor_used |= "advisor" in used
+        settings: dict[str, Any] = {}
+        applies: dict[str, bool] = {}
+        for kind in used:
+            cls = registry.lookup(kind, chosen[kind])
+            vals = cls.schema.defaults()
+            for path, k, comp, key, v in scalars:
+                if k == kind and comp in (None, chosen[kind]):
+                    vals[key] = v
+            for a, v in zip(axes, combo):
+                if a.kind == kind and a.key != "name" and a.component in (None, chosen[kind]):
+                    vals[a.key] = v
+            settings[f"{kind}.name"] = chosen[kind]
+            settings.update({f"{kind}.{k}": v for k, v in vals.items()})
+        label = {}
+        for a, v in zip(axes, combo):
+            ok = a.kind in used and (a.key == "name" or a.component in (None, chosen[a.kind]))
+            if ok or a.column not in label:
+                label[a.column] = v if ok else None
+        fingerprint = repr(sorted(settings.items()))
+        if fingerprint in seen:
+            continue
+        seen[fingerprint] = len(cells)
+        key_settings = {k: v for k, v in settings.items()
+                        if not any(k == p or k.startswith(p + ".") for p in spec.pair_over)}
+        cells.append(Cell(len(cells), settings, label, keys.cell_hash(settings), keys.cell_hash(key_settings)))
+    if "advisor" in sections and not any_advisor_used:
+        raise SpecError("[advisor] is given but no learner or trial of this experiment consults an advisor")
+
+    # 5. static groups: one compiled program each
+    groups: dict[tuple, Group] = {}
+    for cell in cells:
+        kinds = [k for k in COMPONENT_KINDS if f"{k}.name" in cell.settings]
+        classes = {k: registry.lookup(k, cell.settings[f"{k}.name"]) for k in kinds}
+        static = {k: {s.name: cell.settings[f"{k}.{s.name}"] for s in classes[k].schema if s.static} for k in kinds}
+        gkey = tuple((k, classes[k].name, tuple(sorted(static[k].items()))) for k in kinds)
+        if gkey not in groups:
+            groups[gkey] = Group(len(groups), classes, static)
+        groups[gkey].cells.append(cell)
+        cell.group = groups[gkey].index
+    for g in groups.values():
+        for kind, cls in g.classes.items():
+            dyn = {s.name: [c.settings[f"{kind}.{s.name}"] for c in g.cells] for s in cls.schema if not s.static}
+            g.static[kind] = cls.resolve_static(dict(g.static[kind]), dyn)
+    return Grid(spec, axes, cells, list(groups.values()))
+
+
+def select_cells(grid: Grid, where: dict[str, Any], what: str) -> list[Cell]:
+    """The cells whose label (or settings) match every ``column = value`` in ``where``."""
+    known = set(grid.columns) | {k for c in grid.cells for k in c.settings}
+    known |= {k[: -len(".name")] for k in known if k.endswith(".name")}
+    for col in where:
+        if col not in known:
+            raise SpecError(f"{what}: '{col}' is not a grid column or setting{did_you_mean(col, known)}; "
+                            f"grid columns: {', '.join(grid.columns) or 'none'}")
+
+    def value(c: Cell, col: str):
+        if col in c.label:
+            return c.label[col]
+        return c.settings.get(col, c.settings.get(f"{col}.name"))
+
+    return [c for c in grid.cells if all(value(c, col) == val for col, val in where.items())]

@@ -1,0 +1,393 @@
+"""Reduction of runs into convergence tables (the one place where results are summarised).
+
+From ``runs.parquet`` (one row per run and episode) and ``spec.json`` of a results
+folder:
+
+1. per run: the mean of every metric over all episodes and over the last ``table.last``
+   episodes; for each ``[[table.threshold]]`` the first episode (1-based) at which the
+   metric meets it; for each ``[[table.ratio]]`` the ratio of summed metrics over each
+   window (e.g. the share of moves along Y). Runs with a NaN/inf anywhere are left out
+   and listed in ``problems.csv`` with their cell and replicate;
+2. per cell: mean and 95 % bootstrap CI over runs of each of those, median and IQR of
+   each threshold with the share of runs that reached it (:mod:`hrljax.experiment.stats`);
+3. the paper's numbers (``[[paper]]``) beside ours, and the significance tests of
+   ``[[compare]]`` (Welch t and Mann-Whitney U on per-run values, paired cells matched on
+   every other grid column).
+
+Written to ``summary.csv`` (one row per cell) and ``summary.md`` (all three tables).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from hrljax.core.errors import ResultsError, SpecError, did_you_mean
+from hrljax.experiment import stats
+from hrljax.experiment.results import SPEC, atomic_write_text, load_done, load_runs
+from hrljax.experiment.spec import Claim, Compare, TableSpec, parse_reporting
+
+
+@dataclass
+class Context:
+    """What the reduction needs, as stored in a results folder's spec.json."""
+
+    out: Path
+    record: dict[str, Any]
+    table: TableSpec
+    claims: list[Claim]
+    compares: list[Compare]
+
+    @classmethod
+    def load(cls, out: Path) -> "Context":
+        path = Path(out) / SPEC
+        if not path.exists():
+            raise ResultsError(f"{out} is not an hrljax results folder (no {SPEC})")
+        record = json.loads(path.read_text())
+        table, claims, compares = parse_reporting(record.get("reporting", {}))
+        return cls(Path(out), record, table, claims, compares)
+
+    @property
+    def cells(self) -> list[dict[str, Any]]:
+        return self.record["cells"]
+
+    @property
+    def columns(self) -> list[str]:
+        return self.record["columns"]
+
+    @property
+    def metric_info(self) -> dict[str, dict[str, Any]]:
+        return {m["name"]: m for m in self.record["metrics"]}
+
+    def table_metrics(self) -> list[str]:
+        return self.table.metrics or list(self.metric_info)
+
+    def stat_names(self) -> list[str]:
+        return self.table_metrics() + [t.name for t in self.table.thresholds] + [r.name for r in self.table.ratios]
+
+    def better(self, stat: str) -> int:
+        if stat in self.metric_info:
+            return int(self.metric_info[stat]["better"])
+        for t in self.table.thresholds:
+            if t.name == stat:
+                return -1  # fewer episodes to a threshold is better
+        return 0
+
+    def select(self, where: dict[str, Any], what: str) -> list[dict[str, Any]]:
+        known = set(self.columns) | {k for c in self.cells for k in c["settings"]}
+        known |= {k[: -len(".name")] for k in known if k.endswith(".name")}
+        for col in where:
+            if col not in known:
+                raise SpecError(f"{what}: '{col}' is not a grid column or setting{did_you_mean(col, known)}")
+
+        def value(c, col):
+            if col in c["label"]:
+                return c["label"][col]
+            return c["settings"].get(col, c["settings"].get(f"{col}.name"))
+
+        return [c for c in self.cells if all(value(c, col) == v for col, v in where.items())]
+
+
+def validate_reporting(metric_names: list[str], table: TableSpec, claims: list[Claim], compares: list[Compare]) -> None:
+    """Every name used by [table], [[paper]] and [[compare]] must exist (checked before compiling)."""
+    metrics = set(metric_names)
+
+    def need(name, where, pool):
+        if name not in pool:
+            raise SpecError(f"{where}: unknown metric '{name}'{did_you_mean(name, pool)}; "
+                            f"available: {', '.join(sorted(pool))}")
+
+    for m in table.metrics or []:
+        need(m, "table.metrics", metrics)
+    for t in table.thresholds:
+        need(t.metric, f"table.threshold '{t.name}'", metrics)
+    for r in table.ratios:
+        for m in r.num + r.den:
+            need(m, f"table.ratio '{r.name}'", metrics)
+    pool = metrics | {t.name for t in table.thresholds} | {r.name for r in table.ratios}
+    for c in claims:
+        need(c.stat, f"paper '{c.claim}'", pool)
+    for c in compares:
+        for m in c.stats:
+            need(m, "compare.metrics", pool)
+
+
+# -- per-run statistics -------------------------------------------------------------------
+
+def _first_episode(mat: np.ndarray, op: str, value: float) -> np.ndarray:
+    hit = {"above": mat > value, "at_least": mat >= value, "below": mat < value, "at_most": mat <= value}[op]
+    first = np.argmax(hit, axis=1).astype(np.float64) + 1
+    return np.where(hit.any(axis=1), first, np.nan)
+
+
+def per_run_stats(ctx: Context, runs: pd.DataFrame) -> pd.DataFrame:
+    """One row per run: cell, replicate, label columns and every per-run statistic."""
+    metric_cols = [m for m in ctx.metric_info if m in runs.columns]
+    rows = []
+    for cell_index, block in runs.groupby("cell", sort=True):
+        reps = block["replicate"].to_numpy()
+        n_ep = int(block["episode"].max())
+        run_reps = reps.reshape(-1, n_ep)[:, 0]
+        n_runs = len(run_reps)
+        last = min(ctx.table.last, n_ep)
+        out: dict[str, Any] = {"cell": np.full(n_runs, cell_index), "replicate": run_reps}
+        mats = {}
+        for m in metric_cols:
+            mat = block[m].to_numpy(np.float64).reshape(n_runs, n_ep)
+            mats[m] = mat
+            out[f"{m}:all"] = mat.mean(axis=1)
+            out[f"{m}:last"] = mat[:, -last:].mean(axis=1)
+        for t in ctx.table.thresholds:
+            if t.metric in mats:
+                out[t.name] = _first_episode(mats[t.metric], t.op, t.value)
+        for r in ctx.table.ratios:
+            if all(m in mats for m in r.num + r.den):
+                for window, sl in (("all", slice(None)), ("last", slice(-last, None))):
+                    num = sum(mats[m][:, sl].sum(axis=1) for m in r.num)
+                    den = sum(mats[m][:, sl].sum(axis=1) for m in r.den)
+                    with np.errstate(invalid="ignore", divide="ignore"):
+                        out[f"{r.name}:{window}"] = np.where(den > 0, num / np.where(den > 0, den, 1), np.nan)
+        nonfinite = np.zeros(n_runs, bool)
+        for mat in mats.values():
+            nonfinite |= ~np.isfinite(mat).all(axis=1)
+        out["nonfinite"] = nonfinite
+        rows.append(pd.DataFrame(out))
+    df = pd.concat(rows, ignore_index=True)
+    labels = pd.DataFrame([{"cell": c["index"], **c["label"]} for c in ctx.cells])
+    return df.merge(labels, on="cell", how="left") if len(labels.columns) > 1 else df
+
+
+def stat_column(ctx: Context, stat: str, window: str) -> str:
+    if any(t.name == stat for t in ctx.table.thresholds):
+        return stat
+    return f"{stat}:{window}"
+
+
+# -- tables -------------------------------------------------------------------------------
+
+def cell_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
+    rows = []
+    for cell in ctx.cells:
+        sub = prs[(prs["cell"] == cell["index"]) & ~prs["nonfinite"]]
+        flagged = int(((prs["cell"] == cell["index"]) & prs["nonfinite"]).sum())
+        row: dict[str, Any] = {"cell": cell["index"], **cell["label"], "runs": len(sub), "flagged": flagged}
+        for m in ctx.table_metrics():
+            for window in ("all", "last"):
+                col = f"{m}:{window}"
+                if col in sub:
+                    ci = stats.mean_ci(sub[col])
+                    row[f"{col}:mean"], row[f"{col}:lo"], row[f"{col}:hi"] = ci.mean, ci.lo, ci.hi
+        for r in ctx.table.ratios:
+            for window in ("all", "last"):
+                col = f"{r.name}:{window}"
+                if col in sub:
+                    ci = stats.mean_ci(sub[col])
+                    row[f"{col}:mean"], row[f"{col}:lo"], row[f"{col}:hi"] = ci.mean, ci.lo, ci.hi
+        for t in ctx.table.thresholds:
+            if t.name in sub:
+                mi = stats.median_iqr(sub[t.name])
+                row[f"{t.name}:median"], row[f"{t.name}:q25"], row[f"{t.name}:q75"] = mi.median, mi.q25, mi.q75
+                row[f"{t.name}:reached"] = mi.reached
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def claim_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
+    rows = []
+    for claim in ctx.claims:
+        for cell in ctx.select(claim.where, f"paper '{claim.claim}'"):
+            sub = prs[(prs["cell"] == cell["index"]) & ~prs["nonfinite"]]
+            col = stat_column(ctx, claim.stat, claim.window)
+            is_threshold = col == claim.stat
+            if col not in sub:
+                continue
+            if is_threshold:
+                mi = stats.median_iqr(sub[col])
+                ours, lo, hi, what = mi.median, mi.q25, mi.q75, "median [IQR]"
+            else:
+                ci = stats.mean_ci(sub[col])
+                ours, lo, hi, what = ci.mean, ci.lo, ci.hi, "mean [95% CI]"
+            inside = lo <= claim.value <= hi if np.isfinite(lo) and np.isfinite(hi) else None
+            rows.append({"claim": claim.claim, "cell": cell["index"], "where": _describe(cell["label"]),
+                         "stat": claim.stat, "window": "" if is_threshold else claim.window, "paper": claim.value,
+                         "ours": ours, "lo": lo, "hi": hi, "ours_is": what, "runs": len(sub),
+                         "paper_inside_interval": inside, "source": claim.source})
+    return pd.DataFrame(rows)
+
+
+def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
+    rows = []
+    for comp in ctx.compares:
+        cells_a = ctx.select(comp.a, "compare.a")
+        cells_b = ctx.select(comp.b, "compare.b")
+        chosen = set(comp.a) | set(comp.b)
+        for ca in cells_a:
+            key = {k: v for k, v in ca["label"].items() if k not in chosen and v is not None}
+            for cb in cells_b:
+                if any(cb["label"].get(k) not in (v, None) for k, v in key.items()):
+                    continue
+                for stat in comp.stats:
+                    col = stat_column(ctx, stat, comp.window)
+                    a = prs.loc[(prs["cell"] == ca["index"]) & ~prs["nonfinite"], col] if col in prs else []
+                    b = prs.loc[(prs["cell"] == cb["index"]) & ~prs["nonfinite"], col] if col in prs else []
+                    ts = stats.two_sample(a, b)
+                    better = ctx.better(stat)
+                    improvement = (better or 1) * (ts.mean_a - ts.mean_b) / abs(ts.mean_b) * 100 if ts.mean_b else np.nan
+                    pp = comp.paper.get(stat, {})
+                    paper_imp = np.nan
+                    if "a" in pp and "b" in pp and pp["b"]:
+                        paper_imp = (better or 1) * (pp["a"] - pp["b"]) / abs(pp["b"]) * 100
+                    rows.append({
+                        "label": comp.label, "a": _describe(ca["label"]), "b": _describe(cb["label"]),
+                        "stat": stat, "window": comp.window if col != stat else "",
+                        "mean_a": ts.mean_a, "mean_b": ts.mean_b, "n_a": ts.n_a, "n_b": ts.n_b,
+                        "improvement_pct": improvement, "welch_t": ts.welch_t, "welch_p": ts.welch_p,
+                        "mwu_u": ts.mwu_u, "mwu_p": ts.mwu_p,
+                        "paper_a": pp.get("a", np.nan), "paper_b": pp.get("b", np.nan),
+                        "paper_improvement_pct": paper_imp, "paper_p": pp.get("p", np.nan),
+                    })
+    return pd.DataFrame(rows)
+
+
+def _label(v) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    if isinstance(v, (bool, np.bool_)):
+        return "true" if v else "false"
+    return v if isinstance(v, str) else f"{v:g}"
+
+
+def _describe(label: dict[str, Any]) -> str:
+    return ", ".join(f"{k}={v}" for k, v in label.items() if v is not None) or "all"
+
+
+# -- formatting ---------------------------------------------------------------------------
+
+def fmt(x, digits: int = 3) -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "-"
+    if isinstance(x, (bool, np.bool_)):
+        return "yes" if x else "no"
+    if isinstance(x, (int, np.integer)):
+        return str(int(x))
+    x = float(x)
+    if math.isinf(x):
+        return "never" if x > 0 else "-inf"
+    if x == 0:
+        return "0"
+    if abs(x) < 1e-3:
+        return f"{x:.2e}"
+    mag = int(math.floor(math.log10(abs(x))))
+    decimals = max(0, digits - 1 - mag)
+    return f"{x:.{decimals}f}"
+
+
+def fmt_ci(mean, lo, hi) -> str:
+    if lo is None or (isinstance(lo, float) and math.isnan(lo)):
+        return fmt(mean)
+    return f"{fmt(mean)} [{fmt(lo)}, {fmt(hi)}]"
+
+
+def _md_table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(" --- " for _ in header) + "|"]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: pd.DataFrame) -> str:
+    rec = ctx.record
+    last = ctx.table.last
+    parts = [f"# {rec['name']}: {rec.get('title', '')}".rstrip(": "), ""]
+    if rec.get("paper"):
+        parts.append(f"Paper: {rec['paper']}. ")
+    parts.append(f"{len(ctx.cells)} cell{'s' if len(ctx.cells) != 1 else ''} x {rec['replicates']} replicates, experiment seed {rec['seed']}. "
+                 f"Means over runs with 95 % bootstrap CIs; 'last {last}' is the mean over each run's "
+                 f"last {last} episodes; episodes-to-threshold columns are median [IQR] (share of runs reaching it).")
+    if rec.get("interpretation"):
+        parts += ["", "Readings chosen where the paper is ambiguous: " + rec["interpretation"].strip()]
+    parts += ["", "## Convergence table", ""]
+    header = ["cell", *ctx.columns, "runs"]
+    metrics = [m for m in ctx.table_metrics() if f"{m}:all:mean" in cells]
+    for m in metrics:
+        unit = ctx.metric_info.get(m, {}).get("unit")
+        u = f" ({unit})" if unit else ""
+        header += [f"{m}{u}, all", f"{m}{u}, last {last}"]
+    ratios = [r.name for r in ctx.table.ratios if f"{r.name}:last:mean" in cells]
+    header += [f"{r}, last {last}" for r in ratios]
+    thresholds = [t for t in ctx.table.thresholds if f"{t.name}:median" in cells]
+    header += [f"episodes to {t.name}" for t in thresholds]
+    rows = []
+    for _, r in cells.iterrows():
+        row = [str(int(r["cell"])), *[_label(r.get(c)) for c in ctx.columns],
+               f"{int(r['runs'])}" + (f" ({int(r['flagged'])} flagged)" if r["flagged"] else "")]
+        for m in metrics:
+            row += [fmt_ci(r[f"{m}:all:mean"], r[f"{m}:all:lo"], r[f"{m}:all:hi"]),
+                    fmt_ci(r[f"{m}:last:mean"], r[f"{m}:last:lo"], r[f"{m}:last:hi"])]
+        for name in ratios:
+            row.append(fmt_ci(r[f"{name}:last:mean"], r[f"{name}:last:lo"], r[f"{name}:last:hi"]))
+        for t in thresholds:
+            row.append(f"{fmt(r[f'{t.name}:median'])} [{fmt(r[f'{t.name}:q25'])}, {fmt(r[f'{t.name}:q75'])}] "
+                       f"({r[f'{t.name}:reached'] * 100:.0f} %)")
+        rows.append(row)
+    parts.append(_md_table(header, rows))
+    if len(claims):
+        parts += ["", "## The paper's numbers beside ours", ""]
+        rows = []
+        for _, c in claims.iterrows():
+            inside = c["paper_inside_interval"]
+            verdict = "-" if inside is None or (isinstance(inside, float) and math.isnan(inside)) else (
+                "inside" if inside else "outside")
+            rows.append([c["claim"], c["where"], fmt(c["paper"]), f"{fmt_ci(c['ours'], c['lo'], c['hi'])} {c['ours_is']}",
+                         str(c["runs"]), verdict, c["source"]])
+        parts.append(_md_table(["claim", "cell", "paper", "ours", "runs", "paper vs our interval", "source"], rows))
+    if len(compares):
+        parts += ["", "## Significance", ""]
+        rows = []
+        for _, c in compares.iterrows():
+            stat = f"{c['stat']}" + (f" ({c['window']})" if c["window"] else "")
+            rows.append([c["label"] or f"{c['a']} vs {c['b']}", stat,
+                         f"{fmt(c['mean_a'])} vs {fmt(c['mean_b'])}", f"{fmt(c['paper_a'])} vs {fmt(c['paper_b'])}",
+                         f"{fmt(c['improvement_pct'])} %", f"{fmt(c['paper_improvement_pct'])} %",
+                         fmt(c["welch_p"]), fmt(c["mwu_p"]), fmt(c["paper_p"]), f"{c['n_a']} / {c['n_b']}"])
+        parts.append(_md_table(["comparison", "metric", "ours a vs b", "paper a vs b", "ours improvement",
+                                "paper improvement", "Welch p", "Mann-Whitney p", "paper p", "runs"], rows))
+        parts += ["", "Improvement is signed so that positive means a is better than b (lower time, higher "
+                  "reward). Our tests compare per-run means over many simulated runs; the paper's compare "
+                  "episodes of one robot run each, so our p values are far smaller for the same effect size."]
+    return "\n".join(parts) + "\n"
+
+
+def write_summary(out: Path, grid=None) -> str:
+    """Recompute every table of a results folder from disk; returns the markdown."""
+    ctx = Context.load(out)
+    cell_ids = {c["cell_id"]: c["index"] for c in ctx.cells}
+    runs = load_runs(ctx.out, cell_ids, ctx.record["replicates"])
+    prs = per_run_stats(ctx, runs)
+    cells = cell_table(ctx, prs)
+    claims = claim_table(ctx, prs)
+    compares = compare_table(ctx, prs)
+    cells.to_csv(ctx.out / "summary.csv", index=False)
+    text = markdown(ctx, cells, claims, compares)
+    atomic_write_text(ctx.out / "summary.md", text)
+    if len(claims):
+        claims.to_csv(ctx.out / "paper_vs_ours.csv", index=False)
+    if len(compares):
+        compares.to_csv(ctx.out / "significance.csv", index=False)
+    problems = prs[prs["nonfinite"]]
+    done = load_done(ctx.out)
+    if len(problems):
+        bad = done[done["nonfinite"]]
+        bad = bad.assign(cell=bad["cell_id"].map(cell_ids)).dropna(subset=["cell"])
+        bad.to_csv(ctx.out / "problems.csv", index=False)
+    else:
+        (ctx.out / "problems.csv").unlink(missing_ok=True)
+    from hrljax.experiment import plots
+
+    plots.learning_curves(ctx, runs)
+    return text

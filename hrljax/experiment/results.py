@@ -1,0 +1,275 @@
+"""The results folder: what is written, when, and how an interrupted sweep resumes.
+
+Layout of ``--out DIR`` (default ``results/<experiment>/``)::
+
+    spec.json          the resolved experiment: every cell with all its settings, the grid
+                       axes, the table spec and the paper's numbers (``hrljax table`` needs
+                       only this folder)
+    runs.parquet/      one row per run and episode: cell, cell_id, replicate, episode, one
+                       column per grid axis, one per metric (a parquet dataset: read it
+                       with ``pandas.read_parquet(DIR / "runs.parquet")``)
+    done.parquet/      one row per finished run: cell_id, replicate, nonfinite flag
+    summary.csv/.md    the convergence table (see :mod:`hrljax.experiment.reduce`)
+    problems.csv       runs that produced NaN/inf, with their cell and replicate
+    meta.json          versions, device, git commit, experiment file hash, precision, timing
+
+Chunks are written as they finish, each as a pair of part files with the same name in
+``runs.parquet/`` and ``done.parquet/``, each written to a hidden temporary file and
+renamed into place (atomic on POSIX), the ``done`` part last. A run counts as done only
+when its ``done`` part exists; on reopening, a ``runs`` part without its ``done`` part
+(a kill between the two renames) is deleted. Rerunning the same command therefore
+computes exactly the missing runs, and because every run's numbers depend only on its
+key and settings (never on its chunk) the final folder equals an uninterrupted run's.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import platform
+import shutil
+import subprocess
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from hrljax.core.errors import ResultsError
+from hrljax.experiment.grid import Cell, Grid
+
+RUNS = "runs.parquet"
+DONE = "done.parquet"
+SPEC = "spec.json"
+META = "meta.json"
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    with open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    atomic_write_bytes(path, text.encode())
+
+
+def atomic_write_parquet(path: Path, table: pa.Table) -> None:
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    pq.write_table(table, tmp, compression="zstd")
+    with open(tmp, "rb+") as f:
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def grid_identity(grid: Grid) -> str:
+    """What must match for a folder's runs to be reused: the seed and every cell's settings."""
+    from hrljax import __version__
+
+    body = json.dumps(
+        {"seed": grid.spec.seed, "version": __version__, "cells": [sorted(c.settings.items()) for c in grid.cells]},
+        default=repr, sort_keys=True,
+    )
+    return hashlib.sha256(body.encode()).hexdigest()
+
+
+def spec_record(grid: Grid) -> dict[str, Any]:
+    """Everything ``hrljax table`` needs to rebuild the summary from this folder alone."""
+    spec = grid.spec
+    return {
+        "identity": grid_identity(grid),
+        "name": spec.name,
+        "title": spec.title,
+        "paper": spec.paper,
+        "description": spec.description,
+        "interpretation": spec.interpretation,
+        "seed": spec.seed,
+        "replicates": spec.replicates,
+        "pair_over": spec.pair_over,
+        "source": spec.source,
+        "source_sha256": spec.source_sha256,
+        "overrides": spec.overrides,
+        "components": spec.components,
+        "reporting": spec.raw,
+        "metrics": metric_records(grid),
+        "columns": grid.columns,
+        "cells": [{"index": c.index, "cell_id": c.cell_id, "key_id": c.key_id, "group": c.group,
+                   "label": c.label, "settings": c.settings} for c in grid.cells],
+        "groups": [{"index": g.index, "program": g.describe(), "cells": [c.index for c in g.cells]}
+                   for g in grid.groups],
+    }
+
+
+def metric_records(grid: Grid) -> list[dict[str, Any]]:
+    """The union of the per-episode metrics of every program of the grid."""
+    seen: dict[str, dict[str, Any]] = {}
+    for g in grid.groups:
+        comps = g.build()
+        for m in comps["trial"].metric_specs(comps["env"], comps["learner"]):
+            seen.setdefault(m.name, {"name": m.name, "agg": m.agg, "doc": m.doc, "unit": m.unit, "better": m.better})
+    return list(seen.values())
+
+
+class ResultStore:
+    """Reads and writes one results folder for one resolved grid."""
+
+    def __init__(self, out: Path, grid: Grid, fresh: bool = False):
+        self.out = Path(out)
+        self.grid = grid
+        self.runs_dir = self.out / RUNS
+        self.done_dir = self.out / DONE
+        identity = grid_identity(grid)
+        spec_path = self.out / SPEC
+        if spec_path.exists():
+            old = json.loads(spec_path.read_text())
+            if old.get("identity") != identity:
+                if not fresh:
+                    raise ResultsError(
+                        f"{self.out} holds results of a different experiment or different settings "
+                        f"(made from {old.get('source', '?')} with overrides {old.get('overrides', [])}); "
+                        "use another --out, or --fresh to replace them"
+                    )
+            if fresh:
+                self.clear()
+        elif fresh:
+            self.clear()
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.runs_dir.mkdir(exist_ok=True)
+        self.done_dir.mkdir(exist_ok=True)
+        atomic_write_text(spec_path, json.dumps(spec_record(grid), indent=1, default=repr))
+        self._drop_orphans()
+
+    def clear(self) -> None:
+        for name in (RUNS, DONE):
+            shutil.rmtree(self.out / name, ignore_errors=True)
+        for name in ("summary.csv", "summary.md", "problems.csv", META):
+            (self.out / name).unlink(missing_ok=True)
+
+    def _drop_orphans(self) -> None:
+        done = {p.name for p in self.done_dir.glob("part-*.parquet")}
+        for p in self.runs_dir.glob("part-*.parquet"):
+            if p.name not in done:
+                p.unlink()
+        for d in (self.runs_dir, self.done_dir):
+            for p in d.glob(".*.tmp-*"):
+                p.unlink()
+
+    def done_runs(self) -> set[tuple[int, int]]:
+        parts = sorted(self.done_dir.glob("part-*.parquet"))
+        if not parts:
+            return set()
+        t = pq.read_table(parts, columns=["cell_id", "replicate"]) if len(parts) == 1 else pa.concat_tables(
+            [pq.read_table(p, columns=["cell_id", "replicate"]) for p in parts])
+        return set(zip(t.column("cell_id").to_pylist(), t.column("replicate").to_pylist()))
+
+    def write_chunk(self, group_index: int, cells: list[Cell], replicates: np.ndarray,
+                    metrics: dict[str, np.ndarray]) -> int:
+        """Write one finished chunk (runs i = cells[i] x replicates[i]); returns non-finite runs."""
+        n = len(cells)
+        n_ep = next(iter(metrics.values())).shape[1]
+        cell_idx = np.array([c.index for c in cells], np.int32)
+        cell_id = np.array([c.cell_id for c in cells], np.int64)
+        reps = np.asarray(replicates, np.int32)
+        cols: dict[str, Any] = {
+            "cell": np.repeat(cell_idx, n_ep),
+            "cell_id": np.repeat(cell_id, n_ep),
+            "replicate": np.repeat(reps, n_ep),
+            "episode": np.tile(np.arange(1, n_ep + 1, dtype=np.int32), n),
+        }
+        for column in self.grid.columns:
+            vals = [c.label.get(column) for c in cells]
+            cols[column] = np.repeat(np.array(vals, dtype=object), n_ep)
+        bad = np.zeros(n, bool)
+        bad_names: list[list[str]] = [[] for _ in range(n)]
+        for name, arr in metrics.items():
+            arr = np.asarray(arr, np.float32)
+            cols[name] = arr.reshape(-1)
+            nonfinite = ~np.isfinite(arr).all(axis=1)
+            bad |= nonfinite
+            for i in np.flatnonzero(nonfinite):
+                bad_names[i].append(name)
+        digest = hashlib.sha1(np.stack([cell_id, reps.astype(np.int64)]).tobytes()).hexdigest()[:16]
+        part = f"part-g{group_index:03d}-{digest}.parquet"
+        runs = pa.table({k: (pa.array(list(v)) if v.dtype == object else pa.array(v)) for k, v in cols.items()})
+        atomic_write_parquet(self.runs_dir / part, runs)
+        done = pa.table({
+            "cell_id": pa.array(cell_id), "replicate": pa.array(reps), "nonfinite": pa.array(bad),
+            "nonfinite_metrics": pa.array([",".join(b) for b in bad_names]),
+        })
+        atomic_write_parquet(self.done_dir / part, done)
+        return int(bad.sum())
+
+    def load_runs(self, columns: list[str] | None = None) -> pd.DataFrame:
+        """The runs of the current grid (replicates beyond the current count are left out)."""
+        return load_runs(self.out, self.grid_cells(), self.grid.replicates, columns)
+
+    def grid_cells(self) -> dict[int, int]:
+        return {c.cell_id: c.index for c in self.grid.cells}
+
+    def write_meta(self, meta: dict[str, Any]) -> None:
+        atomic_write_text(self.out / META, json.dumps(meta, indent=1, default=repr))
+
+
+def load_runs(out: Path, cell_ids: dict[int, int], replicates: int, columns: list[str] | None = None) -> pd.DataFrame:
+    runs_dir = Path(out) / RUNS
+    parts = sorted(runs_dir.glob("part-*.parquet"))
+    if not parts:
+        raise ResultsError(f"{out} has no finished runs yet (no {RUNS}/part-*.parquet)")
+    need = None if columns is None else sorted(set(columns) | {"cell_id", "replicate", "episode"})
+    df = pd.concat([pq.read_table(p, columns=need).to_pandas() for p in parts], ignore_index=True)
+    df = df[df["cell_id"].isin(list(cell_ids)) & (df["replicate"] < replicates)]
+    df = df.assign(cell=df["cell_id"].map(cell_ids).astype(np.int32))
+    return df.sort_values(["cell", "replicate", "episode"], kind="stable").reset_index(drop=True)
+
+
+def load_done(out: Path) -> pd.DataFrame:
+    parts = sorted((Path(out) / DONE).glob("part-*.parquet"))
+    if not parts:
+        return pd.DataFrame(columns=["cell_id", "replicate", "nonfinite", "nonfinite_metrics"])
+    return pd.concat([pq.read_table(p).to_pandas() for p in parts], ignore_index=True)
+
+
+def environment_record() -> dict[str, Any]:
+    """Versions and device of this process, for meta.json (and the benchmark record)."""
+    import jax
+    import jaxlib
+
+    from hrljax import __version__
+
+    devs = jax.devices()
+    commit = None
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent,
+                                capture_output=True, text=True, timeout=5).stdout.strip() or None
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=Path(__file__).resolve().parent, capture_output=True, text=True,
+                               timeout=5).stdout.strip()
+        if commit and dirty:
+            commit += "+dirty"
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return {
+        "hrljax": __version__,
+        "jax": jax.__version__,
+        "jaxlib": jaxlib.__version__,
+        "numpy": np.__version__,
+        "python": platform.python_version(),
+        "backend": jax.default_backend(),
+        "devices": [f"{d.platform}:{d.device_kind}" for d in devs],
+        "device_count": len(devs),
+        "process_count": jax.process_count(),
+        "host": platform.node(),
+        "cpu_count": os.cpu_count(),
+        "git_commit": commit,
+        "matmul_precision": str(jax.config.jax_default_matmul_precision or "default"),
+        "x64": bool(jax.config.jax_enable_x64),
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),
+        "time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }

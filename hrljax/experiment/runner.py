@@ -1,0 +1,339 @@
+"""The runner: one ``jit(vmap(trial))`` per static group, chunked, sharded, resumable.
+
+For every group of cells that share their static settings (:mod:`hrljax.experiment.grid`):
+
+1. the trial is built once and wrapped as ``run(seed, key_id, replicate, params)``, the
+   key derived inside the program (:func:`hrljax.core.keys.run_key`), so a run's numbers
+   depend on nothing but its identity and settings (DESIGN.md property 2);
+2. the run axis is sharded over every device (``jax.sharding.NamedSharding`` on a 1-D
+   mesh named ``runs``; several hosts after ``jax.distributed.initialize``);
+3. the chunk size (runs per call) is chosen from the compiled program's own memory
+   analysis: compile at the wanted size, read ``memory_analysis()``, and shrink to fit
+   the device budget (``--max-memory`` overrides it, ``--chunk-size`` fixes the size;
+   DESIGN.md property 4). The last chunk is padded to the same size so there is one
+   compilation per group;
+4. each finished chunk is written at once (:class:`~hrljax.experiment.results.ResultStore`),
+   so an interrupted sweep resumes with only the missing runs (property 5).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding
+from jax.sharding import PartitionSpec as P
+
+from hrljax.core import keys
+from hrljax.core.errors import SpecError
+from hrljax.experiment.cache import enable_compilation_cache
+from hrljax.experiment.grid import Grid, Group, resolve
+from hrljax.experiment.results import ResultStore, environment_record, metric_records
+from hrljax.experiment.spec import ExperimentSpec
+
+TARGET_CHUNKS = 8  # aim for this many chunks (progress and resume granularity)
+MIN_RUNS_PER_DEVICE = 64  # but never smaller chunks than this per device
+DEVICE_MEMORY_FRACTION = 0.75
+HOST_MEMORY_FRACTION = 0.5
+
+
+@dataclass
+class RunOptions:
+    out: Path | None = None
+    chunk_size: int | None = None
+    max_memory: int | None = None
+    fresh: bool = False
+    progress: bool = True
+
+
+@dataclass
+class GroupTiming:
+    group: int
+    program: str
+    runs: int
+    chunk_size: int
+    chunks: int
+    compile_s: float
+    run_s: float
+    memory_per_chunk_bytes: int | None
+    agent_steps: float | None = None
+
+    def record(self) -> dict[str, Any]:
+        d = dict(self.__dict__)
+        if self.agent_steps is not None and self.run_s > 0:
+            d["agent_steps_per_s"] = self.agent_steps / self.run_s
+        d["runs_per_s"] = self.runs / self.run_s if self.run_s > 0 else None
+        return d
+
+
+@dataclass
+class RunResult:
+    out: Path
+    grid: Grid
+    timings: list[GroupTiming] = field(default_factory=list)
+    nonfinite_runs: int = 0
+    skipped_runs: int = 0
+
+
+def parse_memory(text: str) -> int:
+    """``"8GB"``, ``"512MiB"``, ``"2e9"`` -> bytes."""
+    t = text.strip().lower().replace(" ", "")
+    units = {"kib": 2**10, "mib": 2**20, "gib": 2**30, "tib": 2**40, "kb": 1e3, "mb": 1e6, "gb": 1e9,
+             "tb": 1e12, "k": 1e3, "m": 1e6, "g": 1e9, "b": 1}
+    for u, f in sorted(units.items(), key=lambda kv: -len(kv[0])):
+        if t.endswith(u):
+            t, factor = t[: -len(u)], f
+            break
+    else:
+        factor = 1
+    try:
+        value = float(t) * factor
+    except ValueError:
+        raise SpecError(f"--max-memory {text!r}: expected a size such as 8GB or 512MiB") from None
+    if value <= 0:
+        raise SpecError(f"--max-memory {text!r}: must be positive")
+    return int(value)
+
+
+def device_mesh() -> Mesh:
+    return Mesh(np.array(jax.devices()), ("runs",))
+
+
+def memory_budget(max_memory: int | None, mesh: Mesh) -> int:
+    """Bytes one device may use for one chunk."""
+    if max_memory is not None:
+        return max_memory
+    dev = mesh.devices.flat[0]
+    stats = dev.memory_stats() if hasattr(dev, "memory_stats") else None
+    if stats and stats.get("bytes_limit"):
+        return int(stats["bytes_limit"] * DEVICE_MEMORY_FRACTION)
+    try:  # CPU: host memory, shared by the host's devices
+        avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        avail = 8 * 2**30
+    local = max(1, sum(1 for d in mesh.devices.flat if d.process_index == jax.process_index()))
+    return int(avail * HOST_MEMORY_FRACTION / local)
+
+
+class Program:
+    """``jit(vmap(run))`` of one group's trial, sharded along the run axis."""
+
+    def __init__(self, trial_fn, mesh: Mesh):
+        self.mesh = mesh
+        self.n_dev = mesh.devices.size
+        self.sharding = NamedSharding(mesh, P("runs"))
+
+        def run(seed, key_id, replicate, params):
+            return trial_fn(keys.run_key(seed, key_id, replicate), params)
+
+        self.fn = jax.jit(jax.vmap(run), in_shardings=self.sharding, out_shardings=self.sharding)
+        self.compiled = None
+        self.chunk = 0
+
+    def abstract(self, host_inputs) -> tuple:
+        return jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=self.sharding), host_inputs)
+
+    def compile(self, host_inputs):
+        return self.fn.lower(*self.abstract(host_inputs)).compile()
+
+    def to_device(self, host_inputs):
+        def put(x):
+            return jax.make_array_from_callback(x.shape, self.sharding, lambda idx: x[idx])
+
+        return jax.tree.map(put, host_inputs)
+
+    def __call__(self, host_inputs) -> dict[str, np.ndarray]:
+        out = self.compiled(*self.to_device(host_inputs))
+        if jax.process_count() > 1:
+            from jax.experimental import multihost_utils
+
+            out = multihost_utils.process_allgather(out, tiled=True)
+        return jax.tree.map(np.asarray, out)
+
+
+def compiled_bytes(compiled) -> int | None:
+    try:
+        ma = compiled.memory_analysis()
+    except (NotImplementedError, RuntimeError, AttributeError):
+        return None
+    if ma is None:
+        return None
+    return int(ma.argument_size_in_bytes + ma.output_size_in_bytes + ma.temp_size_in_bytes
+               - ma.alias_size_in_bytes + ma.generated_code_size_in_bytes)
+
+
+def round_up(n: int, k: int) -> int:
+    return int(math.ceil(n / k) * k)
+
+
+def wanted_chunk(total: int, n_dev: int, chunk_size: int | None) -> int:
+    if chunk_size is not None:
+        if chunk_size < 1:
+            raise SpecError(f"--chunk-size {chunk_size}: must be >= 1")
+        return round_up(chunk_size, n_dev)
+    size = max(math.ceil(total / TARGET_CHUNKS), min(total, MIN_RUNS_PER_DEVICE * n_dev))
+    return round_up(min(size, total), n_dev)
+
+
+class Inputs:
+    """Host-side inputs of a group's runs: (seed, key_id, replicate, params) per run."""
+
+    def __init__(self, grid: Grid, group: Group, todo: list[tuple[int, int]]):
+        self.group = group
+        self.seed = grid.spec.seed
+        self.rows = np.array([r for r, _ in todo], np.int32)  # index into group.cells
+        self.reps = np.array([rep for _, rep in todo], np.int32)
+        self.key_ids = np.array([group.cells[r].key_id for r in self.rows], np.uint32)
+
+    def __len__(self):
+        return len(self.rows)
+
+    def chunk(self, start: int, size: int):
+        """Inputs of runs ``[start, start + size)``, padded by repeating the last run."""
+        idx = np.arange(start, start + size)
+        idx = np.minimum(idx, len(self) - 1)
+        params = self.group.stacked_params(self.rows[idx])
+        return (
+            np.full(size, self.seed, np.uint32),
+            self.key_ids[idx],
+            self.reps[idx].astype(np.uint32),
+            params,
+        )
+
+    def cells(self, start: int, n: int):
+        return [self.group.cells[r] for r in self.rows[start:start + n]]
+
+
+def plan_chunk(program: Program, inputs: Inputs, opts: RunOptions, log) -> tuple[int, int | None, float]:
+    """Compile at the wanted chunk size and shrink it until it fits the memory budget."""
+    n_dev = program.n_dev
+    budget = memory_budget(opts.max_memory, program.mesh)
+    size = wanted_chunk(len(inputs), n_dev, opts.chunk_size)
+    t0 = time.perf_counter()
+    for _ in range(6):
+        compiled = program.compile(inputs.chunk(0, size))
+        nbytes = compiled_bytes(compiled)
+        per_device = None if nbytes is None else nbytes  # memory_analysis is per device under SPMD
+        if per_device is None or per_device <= budget or opts.chunk_size is not None or size <= n_dev:
+            break
+        shrink = max(n_dev, (int(size * budget / per_device * 0.9) // n_dev) * n_dev)
+        log(f"  a chunk of {size} runs needs {per_device / 2**20:.0f} MiB per device, over the "
+            f"{budget / 2**20:.0f} MiB budget: trying {shrink}")
+        size = shrink
+    if per_device is not None and per_device > budget:
+        if opts.chunk_size is not None:
+            log(f"  warning: --chunk-size {size} needs {per_device / 2**20:.0f} MiB per device, more "
+                f"than the {budget / 2**20:.0f} MiB budget")
+        else:
+            raise SpecError(
+                f"one chunk of {size} runs needs {per_device / 2**20:.0f} MiB per device, more than the "
+                f"{budget / 2**20:.0f} MiB budget; raise --max-memory or use a smaller experiment"
+            )
+    program.compiled, program.chunk = compiled, size
+    return size, per_device, time.perf_counter() - t0
+
+
+def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console=None) -> RunResult:
+    """Run every missing run of ``spec`` and write the results folder (see results.py)."""
+    from hrljax.experiment import reduce
+    from hrljax.experiment.progress import Progress
+
+    opts = opts or RunOptions()
+    enable_compilation_cache()
+    grid = resolve(spec)
+    reduce.validate_reporting([m["name"] for m in metric_records(grid)], spec.table, spec.claims, spec.compares)
+    out = Path(opts.out) if opts.out is not None else Path("results") / spec.name
+    store = ResultStore(out, grid, fresh=opts.fresh)
+    mesh = device_mesh()
+    progress = Progress(enabled=opts.progress, console=console)
+    result = RunResult(out, grid)
+    done = store.done_runs()
+    todo_by_group = []
+    for group in grid.groups:
+        todo = [(row, rep) for row, cell in enumerate(group.cells) for rep in range(grid.replicates)
+                if (cell.cell_id, rep) not in done]
+        todo_by_group.append(todo)
+    total = sum(len(t) for t in todo_by_group)
+    result.skipped_runs = grid.n_runs - total
+    progress.log(f"{spec.name}: {len(grid.cells)} cell(s) x {grid.replicates} replicates = {grid.n_runs} runs "
+                 f"in {len(grid.groups)} program(s) on {mesh.devices.size} {jax.default_backend()} device(s)"
+                 + (f"; {result.skipped_runs} already done in {out}" if result.skipped_runs else ""))
+    started = time.time()
+    with progress.bar(total) as bar:
+        for group, todo in zip(grid.groups, todo_by_group):
+            if not todo:
+                continue
+            comps = group.build()
+            trial_fn = comps["trial"].make(comps["env"], comps["learner"], comps.get("advisor"))
+            program = Program(trial_fn, mesh)
+            inputs = Inputs(grid, group, todo)
+            bar.status(f"compiling program {group.index + 1}/{len(grid.groups)} ({group.describe()})")
+            size, nbytes, compile_s = plan_chunk(program, inputs, opts, progress.log)
+            timing = GroupTiming(group.index, group.describe(), len(inputs), size,
+                                 math.ceil(len(inputs) / size), compile_s, 0.0, nbytes)
+            bar.status(f"running program {group.index + 1}/{len(grid.groups)}: {size} runs per chunk")
+            steps = 0.0
+            for start in range(0, len(inputs), size):
+                n = min(size, len(inputs) - start)
+                t0 = time.perf_counter()
+                metrics = program(inputs.chunk(start, size))
+                metrics = {k: v[:n] for k, v in metrics.items()}
+                timing.run_s += time.perf_counter() - t0
+                if "steps" in metrics:
+                    steps += float(np.sum(metrics["steps"], dtype=np.float64))
+                if jax.process_index() == 0:
+                    result.nonfinite_runs += store.write_chunk(group.index, inputs.cells(start, n),
+                                                               inputs.reps[start:start + n], metrics)
+                bar.advance(n)
+            timing.agent_steps = steps or None
+            result.timings.append(timing)
+    if jax.process_index() == 0:
+        meta = environment_record()
+        meta.update({
+            "experiment": spec.name, "source": spec.source, "source_sha256": spec.source_sha256,
+            "overrides": spec.overrides, "seed": spec.seed, "replicates": spec.replicates,
+            "cells": len(grid.cells), "runs": grid.n_runs, "command": " ".join(sys.argv),
+            "wall_s": time.time() - started, "groups": [t.record() for t in result.timings],
+            "skipped_runs": result.skipped_runs, "nonfinite_runs": result.nonfinite_runs,
+        })
+        store.write_meta(meta)
+        reduce.write_summary(out, grid)
+    return result
+
+
+def bench_program(spec: ExperimentSpec, runs: int, repeats: int = 1) -> dict[str, Any]:
+    """Time one program of ``spec`` at ``runs`` runs (no results written): for benchmarks."""
+    enable_compilation_cache()
+    grid = resolve(spec)
+    group = grid.groups[0]
+    mesh = device_mesh()
+    comps = group.build()
+    trial_fn = comps["trial"].make(comps["env"], comps["learner"], comps.get("advisor"))
+    program = Program(trial_fn, mesh)
+    todo = [(i % len(group.cells), i // len(group.cells)) for i in range(runs)]
+    inputs = Inputs(grid, group, todo)
+    size = round_up(runs, program.n_dev)
+    t0 = time.perf_counter()
+    program.compiled = program.compile(inputs.chunk(0, size))
+    compile_s = time.perf_counter() - t0
+    host = inputs.chunk(0, size)
+    times = []
+    steps = None
+    for _ in range(repeats):
+        dev_inputs = program.to_device(host)
+        jax.block_until_ready(dev_inputs)
+        t0 = time.perf_counter()
+        out = program.compiled(*dev_inputs)
+        jax.block_until_ready(out)
+        times.append(time.perf_counter() - t0)
+        steps = float(jnp.sum(out["steps"][:runs]))
+    return {"runs": runs, "compile_s": compile_s, "run_s": min(times), "run_s_all": times,
+            "agent_steps": steps, "memory_bytes": compiled_bytes(program.compiled)}

@@ -1,0 +1,389 @@
+"""Experiment files: loading, ``--set`` overrides and validation.
+
+An experiment is a TOML file in ``experiments/`` (see ``experiments/q_lambda_bag_shake.toml``)::
+
+    [experiment]                 # name, title, paper, seed, replicates, pair_over
+    [env]        name = "..."    # the components and their settings
+    [learner]    name = "..."
+    [learner.cq_lambda]          # settings that apply only when that learner is chosen
+    [advisor]    name = "..."    # optional
+    [trial]      name = "..."
+    [table]                      # what the convergence table shows
+    [[table.threshold]]          # "episodes to a threshold" columns
+    [[table.ratio]]              # per-run ratios of summed metrics (e.g. share of Y moves)
+    [[paper]]                    # the paper's numbers, shown beside ours
+    [[compare]]                  # significance tests between named cells
+
+Any setting may be a list: the cartesian product of all lists is the grid. A component's
+``name`` may be a list too (e.g. two learners on the same seeds). Everything is checked
+here, before anything compiles, and every problem is a :class:`SpecError` whose message
+names the setting and what is allowed.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from hrljax.core import registry
+from hrljax.core.errors import SpecError, did_you_mean
+from hrljax.core.settings import Setting
+
+COMPONENT_KINDS = ("env", "learner", "advisor", "trial")
+SECTIONS = ("experiment", *COMPONENT_KINDS, "table", "paper", "compare")
+EXPERIMENT_KEYS = {
+    "name": "experiment name (defaults to the file name)",
+    "title": "one line saying what the experiment reproduces",
+    "paper": "the paper it comes from",
+    "description": "longer text shown by 'hrljax show'",
+    "seed": "experiment seed (an integer >= 0)",
+    "replicates": "runs per grid cell (an integer >= 1)",
+    "pair_over": "settings (or sections) left out of the run keys, so cells that differ only "
+                 "in them see the same random numbers (a paired comparison)",
+    "interpretation": "readings of the paper chosen where it is ambiguous",
+}
+WINDOWS = ("all", "last")
+THRESHOLD_OPS = ("above", "at_least", "below", "at_most")
+
+
+@dataclass
+class Threshold:
+    name: str
+    metric: str
+    op: str
+    value: float
+    doc: str = ""
+
+
+@dataclass
+class Ratio:
+    name: str
+    num: list[str]
+    den: list[str]
+    doc: str = ""
+
+
+@dataclass
+class Claim:
+    """A number from the paper and where ours is read from."""
+
+    claim: str
+    value: float
+    stat: str  # a metric name, a threshold name or a ratio name
+    window: str  # "all" | "last" (ignored for thresholds)
+    where: dict[str, Any]
+    source: str = ""
+    tolerance: str = ""
+
+
+@dataclass
+class Compare:
+    """Significance tests between the cells matching ``a`` and those matching ``b``."""
+
+    a: dict[str, Any]
+    b: dict[str, Any]
+    stats: list[str]
+    window: str
+    paper: dict[str, dict[str, float]] = field(default_factory=dict)
+    label: str = ""
+
+
+@dataclass
+class TableSpec:
+    metrics: list[str] | None
+    last: int
+    thresholds: list[Threshold]
+    ratios: list[Ratio]
+
+
+@dataclass
+class ExperimentSpec:
+    name: str
+    title: str
+    paper: str
+    description: str
+    interpretation: str
+    seed: int
+    replicates: int
+    pair_over: list[str]
+    components: dict[str, dict[str, Any]]  # kind -> raw section (validated later in grid)
+    table: TableSpec
+    claims: list[Claim]
+    compares: list[Compare]
+    source: str  # file path or "<python>"
+    source_sha256: str
+    overrides: list[str] = field(default_factory=list)
+    raw: dict[str, Any] = field(default_factory=dict)  # the table/paper/compare sections as given
+
+
+# -- finding experiment files ---------------------------------------------------------
+
+def experiment_dirs() -> list[Path]:
+    dirs = []
+    if os.environ.get("HRLJAX_EXPERIMENTS"):
+        dirs.append(Path(os.environ["HRLJAX_EXPERIMENTS"]))
+    dirs.append(Path.cwd() / "experiments")
+    dirs.append(Path(__file__).resolve().parents[2] / "experiments")
+    seen, out = set(), []
+    for d in dirs:
+        r = d.resolve()
+        if r not in seen and r.is_dir():
+            seen.add(r)
+            out.append(r)
+    return out
+
+
+def available_experiments() -> dict[str, Path]:
+    found: dict[str, Path] = {}
+    for d in experiment_dirs():
+        for p in sorted(d.glob("*.toml")):
+            found.setdefault(p.stem, p)
+    return found
+
+
+def find_experiment(name_or_path: str) -> Path:
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        if not p.is_file():
+            raise SpecError(f"experiment file {name_or_path} does not exist")
+        return p
+    found = available_experiments()
+    if name_or_path not in found:
+        known = ", ".join(found) or "none"
+        raise SpecError(
+            f"no experiment named '{name_or_path}'{did_you_mean(name_or_path, found)}; "
+            f"known experiments: {known} (or give a path to a .toml file)"
+        )
+    return found[name_or_path]
+
+
+# -- overrides ------------------------------------------------------------------------
+
+def parse_value(text: str) -> Any:
+    """A ``--set`` value: TOML syntax (``0.1``, ``[1, 2]``, ``true``, ``"x"``), else a bare string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        if any(c in text for c in "[]{}=\"'"):
+            raise SpecError(f"cannot read the value {text!r}: write it in TOML syntax, e.g. [0.1, 0.2]")
+        return text
+
+
+def apply_override(raw: dict, item: str) -> None:
+    """Apply one ``section.key=value`` (or ``section.component.key=value``) to ``raw``."""
+    if "=" not in item:
+        raise SpecError(f"--set {item!r}: expected SECTION.SETTING=VALUE, e.g. learner.alpha=0.1")
+    path, text = item.split("=", 1)
+    parts = path.strip().split(".")
+    if len(parts) not in (2, 3) or not all(parts):
+        raise SpecError(f"--set {item!r}: expected SECTION.SETTING=VALUE or SECTION.COMPONENT.SETTING=VALUE")
+    section = parts[0]
+    if section not in ("experiment", *COMPONENT_KINDS):
+        allowed = ", ".join(("experiment", *COMPONENT_KINDS))
+        raise SpecError(f"--set {path}: unknown section '{section}'{did_you_mean(section, SECTIONS)}; "
+                        f"settable sections: {allowed}")
+    value = parse_value(text.strip())
+    node = raw.setdefault(section, {})
+    for part in parts[1:-1]:
+        node = node.setdefault(part, {})
+        if not isinstance(node, dict):
+            raise SpecError(f"--set {path}: {part} is a setting, not a component table")
+    node[parts[-1]] = value
+
+
+# -- loading ----------------------------------------------------------------------------
+
+def load_spec(name_or_path: str | Path | dict, overrides: list[str] | tuple = (),
+              replicates: int | None = None, seed: int | None = None) -> ExperimentSpec:
+    """Read an experiment (a name, a file, or an already-parsed dict) and validate its shape.
+
+    Component settings are checked against their schemas in :mod:`hrljax.experiment.grid`,
+    which needs the registry; everything else is checked here.
+    """
+    if isinstance(name_or_path, dict):
+        raw, source, text = copy.deepcopy(name_or_path), "<python>", repr(name_or_path)
+    else:
+        path = find_experiment(str(name_or_path))
+        text = path.read_text()
+        try:
+            raw = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise SpecError(f"{path}: not valid TOML: {exc}") from None
+        source = str(path)
+    for item in overrides:
+        apply_override(raw, item)
+
+    unknown = [k for k in raw if k not in SECTIONS]
+    if unknown:
+        k = unknown[0]
+        raise SpecError(f"unknown section [{k}]{did_you_mean(k, SECTIONS)}; sections: {', '.join(SECTIONS)}")
+    for kind in ("env", "learner", "trial"):
+        if kind not in raw or "name" not in raw[kind]:
+            raise SpecError(f"[{kind}] needs a name, e.g. name = \"{registry.names(kind)[0] if registry.names(kind) else '...'}\"")
+    if "advisor" in raw and "name" not in raw["advisor"]:
+        raise SpecError("[advisor] needs a name")
+
+    exp = raw.get("experiment", {})
+    for k in exp:
+        if k not in EXPERIMENT_KEYS:
+            raise SpecError(f"experiment.{k} is not an experiment setting{did_you_mean(k, EXPERIMENT_KEYS)}; "
+                            f"allowed: {', '.join(EXPERIMENT_KEYS)}")
+    default_name = Path(source).stem if source != "<python>" else "experiment"
+    name = _str(exp.get("name", default_name), "experiment.name")
+    reps = _int(replicates if replicates is not None else exp.get("replicates", 16),
+                "replicates (--seeds)" if replicates is not None else "experiment.replicates", lo=1)
+    the_seed = _int(seed if seed is not None else exp.get("seed", 0),
+                    "--seed" if seed is not None else "experiment.seed", lo=0, hi=2**31 - 1)
+    pair_over = exp.get("pair_over", [])
+    if isinstance(pair_over, str):
+        pair_over = [pair_over]
+    if not isinstance(pair_over, list) or not all(isinstance(p, str) for p in pair_over):
+        raise SpecError("experiment.pair_over must be a list of setting paths, e.g. [\"learner\"]")
+    for p in pair_over:
+        if p.split(".")[0] not in COMPONENT_KINDS:
+            raise SpecError(f"experiment.pair_over: {p!r} must start with one of {', '.join(COMPONENT_KINDS)}")
+
+    table, claims, compares = parse_reporting(raw)
+    return ExperimentSpec(
+        name=name,
+        title=_str(exp.get("title", ""), "experiment.title"),
+        paper=_str(exp.get("paper", ""), "experiment.paper"),
+        description=_str(exp.get("description", ""), "experiment.description"),
+        interpretation=_str(exp.get("interpretation", ""), "experiment.interpretation"),
+        seed=the_seed,
+        replicates=reps,
+        pair_over=pair_over,
+        components={k: raw[k] for k in COMPONENT_KINDS if k in raw},
+        table=table, claims=claims, compares=compares,
+        source=source,
+        source_sha256=hashlib.sha256(text.encode()).hexdigest(),
+        overrides=list(overrides),
+        raw={k: raw[k] for k in ("table", "paper", "compare") if k in raw},
+    )
+
+
+def parse_reporting(raw: dict[str, Any]) -> tuple[TableSpec, list[Claim], list[Compare]]:
+    """The table spec, claims and comparisons from their raw sections (as stored in spec.json)."""
+    return (
+        _table(raw.get("table", {})),
+        [_claim(c, i) for i, c in enumerate(_list_of_tables(raw.get("paper", []), "paper"))],
+        [_compare(c, i) for i, c in enumerate(_list_of_tables(raw.get("compare", []), "compare"))],
+    )
+
+
+def _str(v, where):
+    if not isinstance(v, str):
+        raise SpecError(f"{where} = {v!r} must be a string")
+    return v
+
+
+def _int(v, where, lo=None, hi=None):
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise SpecError(f"{where} = {v!r} must be a whole number" + (f" >= {lo}" if lo is not None else ""))
+    if (lo is not None and v < lo) or (hi is not None and v > hi):
+        rng = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
+        raise SpecError(f"{where} = {v} is out of range: it must be {rng}")
+    return v
+
+
+def _num(v, where):
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise SpecError(f"{where} = {v!r} must be a number")
+    return float(v)
+
+
+def _list_of_tables(v, where):
+    if isinstance(v, dict):
+        v = [v]
+    if not isinstance(v, list) or not all(isinstance(x, dict) for x in v):
+        raise SpecError(f"[[{where}]] entries must be tables")
+    return v
+
+
+def _allowed_keys(d: dict, allowed: dict[str, str] | tuple, where: str):
+    for k in d:
+        if k not in allowed:
+            raise SpecError(f"{where}.{k} is not allowed{did_you_mean(k, allowed)}; allowed: {', '.join(allowed)}")
+
+
+def _table(t: dict) -> TableSpec:
+    _allowed_keys(t, ("metrics", "last", "threshold", "ratio"), "table")
+    metrics = t.get("metrics")
+    if metrics is not None and (not isinstance(metrics, list) or not all(isinstance(m, str) for m in metrics)):
+        raise SpecError("table.metrics must be a list of metric names")
+    last = _int(t.get("last", 10), "table.last", lo=1)
+    thresholds = []
+    for i, th in enumerate(_list_of_tables(t.get("threshold", []), "table.threshold")):
+        where = f"table.threshold[{i}]"
+        _allowed_keys(th, ("name", "metric", "doc", *THRESHOLD_OPS), where)
+        ops = [op for op in THRESHOLD_OPS if op in th]
+        if len(ops) != 1:
+            raise SpecError(f"{where} needs exactly one of {', '.join(THRESHOLD_OPS)}")
+        for key in ("name", "metric"):
+            if key not in th:
+                raise SpecError(f"{where} needs a {key}")
+        thresholds.append(Threshold(_str(th["name"], f"{where}.name"), _str(th["metric"], f"{where}.metric"),
+                                    ops[0], _num(th[ops[0]], f"{where}.{ops[0]}"), th.get("doc", "")))
+    ratios = []
+    for i, r in enumerate(_list_of_tables(t.get("ratio", []), "table.ratio")):
+        where = f"table.ratio[{i}]"
+        _allowed_keys(r, ("name", "num", "den", "doc"), where)
+        num = r.get("num", [])
+        den = r.get("den", [])
+        num = [num] if isinstance(num, str) else num
+        den = [den] if isinstance(den, str) else den
+        if "name" not in r or not num or not den:
+            raise SpecError(f"{where} needs name, num and den")
+        ratios.append(Ratio(_str(r["name"], f"{where}.name"), list(num), list(den), r.get("doc", "")))
+    return TableSpec(metrics, last, thresholds, ratios)
+
+
+def _claim(c: dict, i: int) -> Claim:
+    where = f"paper[{i}]"
+    _allowed_keys(c, ("claim", "value", "metric", "stat", "window", "where", "source", "tolerance"), where)
+    if "claim" not in c or "value" not in c:
+        raise SpecError(f"{where} needs claim and value")
+    stat = c.get("stat", c.get("metric"))
+    if not isinstance(stat, str):
+        raise SpecError(f"{where} needs metric = \"...\" (a metric, threshold or ratio name)")
+    window = c.get("window", "all")
+    if window not in WINDOWS:
+        raise SpecError(f"{where}.window = {window!r} must be one of {', '.join(WINDOWS)}")
+    where_ = c.get("where", {})
+    if not isinstance(where_, dict):
+        raise SpecError(f"{where}.where must be a table, e.g. {{ learner = \"q_lambda\" }}")
+    return Claim(_str(c["claim"], f"{where}.claim"), _num(c["value"], f"{where}.value"), stat, window,
+                 where_, c.get("source", ""), c.get("tolerance", ""))
+
+
+def _compare(c: dict, i: int) -> Compare:
+    where = f"compare[{i}]"
+    _allowed_keys(c, ("a", "b", "metrics", "window", "paper", "label"), where)
+    for k in ("a", "b"):
+        if not isinstance(c.get(k), dict) or not c[k]:
+            raise SpecError(f"{where}.{k} must be a table selecting cells, e.g. {{ learner = \"cq_lambda\" }}")
+    stats_ = c.get("metrics")
+    if not isinstance(stats_, list) or not stats_:
+        raise SpecError(f"{where}.metrics must be a non-empty list of metric names")
+    window = c.get("window", "last")
+    if window not in WINDOWS:
+        raise SpecError(f"{where}.window = {window!r} must be one of {', '.join(WINDOWS)}")
+    paper = c.get("paper", {})
+    if not isinstance(paper, dict):
+        raise SpecError(f"{where}.paper must be a table of metric -> {{a, b, p}}")
+    return Compare(c["a"], c["b"], list(stats_), window, paper, c.get("label", ""))
+
+
+def setting_for(schema, key: str, path: str, component: str) -> Setting:
+    """The Setting ``key`` of a component schema, or a SpecError with a suggestion."""
+    if key in schema:
+        return schema[key]
+    raise SpecError(
+        f"{path} is not a setting of {component}{did_you_mean(key, schema.names())}; "
+        f"its settings: {', '.join(schema.names())}"
+    )

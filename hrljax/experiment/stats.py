@@ -1,0 +1,96 @@
+"""Statistics for the convergence tables (scipy.stats underneath).
+
+* :func:`mean_ci`: mean over runs with a 95 % percentile-bootstrap confidence interval
+  (2000 resamples, seeded, so a table is reproducible); above ``BOOTSTRAP_MAX_N`` runs
+  the bootstrap distribution of a mean is normal to within its own resampling noise and
+  the normal-theory interval is used instead (the table says which).
+* :func:`median_iqr`: median and quartiles of "episodes to a threshold", where a run
+  that never reaches it counts as +inf (so the median is "never" when most runs never do).
+* :func:`two_sample`: Welch's t test and the Mann-Whitney U test between two sets of
+  per-run values, as the papers test (two-sided).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+
+BOOTSTRAP_MAX_N = 20_000
+N_RESAMPLES = 2000
+LEVEL = 0.95
+
+
+@dataclass
+class MeanCI:
+    mean: float
+    lo: float
+    hi: float
+    n: int
+    method: str  # "bootstrap" | "normal" | "exact" (all values equal) | "-" (n < 2)
+
+
+def mean_ci(values, level: float = LEVEL, seed: int = 0) -> MeanCI:
+    x = np.asarray(values, np.float64)
+    x = x[np.isfinite(x)]
+    n = len(x)
+    if n == 0:
+        return MeanCI(np.nan, np.nan, np.nan, 0, "-")
+    m = float(x.mean())
+    if n == 1:
+        return MeanCI(m, np.nan, np.nan, 1, "-")
+    if np.all(x == x[0]):
+        return MeanCI(m, m, m, n, "exact")
+    if n > BOOTSTRAP_MAX_N:
+        half = stats.norm.ppf(0.5 + level / 2) * x.std(ddof=1) / np.sqrt(n)
+        return MeanCI(m, m - half, m + half, n, "normal")
+    res = stats.bootstrap((x,), np.mean, n_resamples=N_RESAMPLES, confidence_level=level, method="percentile",
+                          vectorized=True, batch=max(1, int(4e6 // n)), random_state=np.random.default_rng(seed))
+    return MeanCI(m, float(res.confidence_interval.low), float(res.confidence_interval.high), n, "bootstrap")
+
+
+@dataclass
+class MedianIQR:
+    median: float
+    q25: float
+    q75: float
+    reached: float  # share of runs that reached the threshold
+    n: int
+
+
+def median_iqr(values) -> MedianIQR:
+    x = np.asarray(values, np.float64)
+    x = np.where(np.isnan(x), np.inf, x)
+    n = len(x)
+    if n == 0:
+        return MedianIQR(np.nan, np.nan, np.nan, np.nan, 0)
+    q25, med, q75 = np.quantile(x, [0.25, 0.5, 0.75], method="lower")
+    return MedianIQR(float(med), float(q25), float(q75), float(np.isfinite(x).mean()), n)
+
+
+@dataclass
+class TwoSample:
+    mean_a: float
+    mean_b: float
+    n_a: int
+    n_b: int
+    welch_t: float
+    welch_p: float
+    mwu_u: float
+    mwu_p: float
+
+
+def two_sample(a, b) -> TwoSample:
+    a = np.asarray(a, np.float64)
+    b = np.asarray(b, np.float64)
+    a, b = a[np.isfinite(a)], b[np.isfinite(b)]
+    if len(a) < 2 or len(b) < 2:
+        return TwoSample(float(np.mean(a)) if len(a) else np.nan, float(np.mean(b)) if len(b) else np.nan,
+                         len(a), len(b), np.nan, np.nan, np.nan, np.nan)
+    if np.ptp(np.concatenate([a, b])) == 0:
+        t, tp = 0.0, 1.0
+    else:
+        t, tp = stats.ttest_ind(a, b, equal_var=False)
+    u, up = stats.mannwhitneyu(a, b, alternative="two-sided")
+    return TwoSample(float(a.mean()), float(b.mean()), len(a), len(b), float(t), float(tp), float(u), float(up))

@@ -1,0 +1,78 @@
+"""Every bad input gives one clear message naming the setting, and exit status 2."""
+
+from __future__ import annotations
+
+import pytest
+
+from hrljax.cli import main
+
+BAD = [
+    (["--set", "learner.alpah=0.1"], ["learner.alpah", "did you mean 'alpha'"]),
+    (["--set", "learner.alpha=fast"], ["learner.alpha", "must be a number"]),
+    (["--set", "learner.gamma=1.5"], ["learner.gamma = 1.5", "[0, 1]"]),
+    (["--set", "learner.lambda=-0.1"], ["learner.lambda", "[0, 1]"]),
+    (["--set", "learner.epsilon=[0.1,2.0]"], ["learner.epsilon = 2.0", "[0, 1]"]),
+    (["--set", "trial.episodes=0"], ["trial.episodes = 0", "[1, 1000000]"]),
+    (["--seeds", "0"], ["--seeds", "at least 1"]),
+    (["--set", "learner.alpha=[]"], ["learner.alpha", "empty grid axis"]),
+    (["--set", "learner.momentum=[0.1,0.2]"], ["learner.momentum", "not a setting of learner 'q_lambda'"]),
+    (["--set", "env.name=bag_shaker"], ["env.name", "did you mean 'bag_shake'"]),
+    (["--set", "lerner.alpha=0.1"], ["unknown section 'lerner'", "did you mean 'learner'"]),
+    (["--set", "env.backend=bullet"], ["env.backend", "one of 'kinematic', 'mjx'"]),
+    (["--set", "learner.alpha=0"], ["learner.alpha = 0", "(0, 1]"]),
+    (["--set", "env.n_objects=2.5"], ["env.n_objects", "whole number"]),
+    (["--chunk-size", "0"], ["--chunk-size", ">= 1"]),
+    (["--max-memory", "lots"], ["--max-memory", "8GB"]),
+]
+
+
+@pytest.mark.parametrize("extra,expected", BAD, ids=[" ".join(b[0]) for b in BAD])
+def test_bad_input_exits_2_with_a_message(extra, expected, capsys, tmp_path):
+    code = main(["run", "q_lambda_bag_shake", "--quiet", "--out", str(tmp_path / "r"), *extra])
+    err = capsys.readouterr().err
+    assert code == 2
+    for piece in expected:
+        assert piece in err, f"{piece!r} not in {err!r}"
+    assert "Traceback" not in err
+    assert err.count("\n") <= 3  # one message, not traceback soup
+    assert not (tmp_path / "r").exists() or extra[0] in ("--chunk-size",)
+
+
+def test_unknown_experiment_suggests_the_closest(capsys):
+    assert main(["run", "q_lambda_bag_shak"]) == 2
+    err = capsys.readouterr().err
+    assert "did you mean 'q_lambda_bag_shake'" in err
+
+
+def test_bad_experiment_file(tmp_path, capsys):
+    f = tmp_path / "bad.toml"
+    f.write_text('[env]\nname = "bag_shake"\n[learner]\nname = "q_lambda"\n[trial]\nname = "episodic"\n'
+                 '[table]\nmetrics = ["rewardd"]\n')
+    assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "rewardd" in err and "did you mean 'reward'" in err
+    f.write_text("[env\nname=1")
+    assert main(["run", str(f)]) == 2
+    assert "not valid TOML" in capsys.readouterr().err
+
+
+def test_setting_for_a_learner_not_chosen(tmp_path, capsys):
+    f = tmp_path / "x.toml"
+    f.write_text('[env]\nname = "bag_shake"\n[learner]\nname = "q_lambda"\n[learner.q_learning]\nalpha = 1\n'
+                 '[trial]\nname = "episodic"\n')
+    assert main(["show", str(f)]) == 2
+    assert "learner.q_learning" in capsys.readouterr().err
+
+
+def test_list_and_show(capsys):
+    assert main(["list"]) == 0
+    assert "q_lambda_bag_shake" in capsys.readouterr().out
+    assert main(["show", "q_lambda_bag_shake", "--set", "learner.alpha=[0.02,0.05]"]) == 0
+    out = capsys.readouterr().out
+    assert "axis learner.alpha: [0.02, 0.05]" in out
+    assert "trace_capacity" in out and "static" in out
+
+
+def test_table_of_a_missing_folder(tmp_path, capsys):
+    assert main(["table", str(tmp_path / "nothing")]) == 2
+    assert "not an hrljax results folder" in capsys.readouterr().err

@@ -1,0 +1,115 @@
+"""The experiment engine: batch invariance, determinism, grids, resume-safe writing."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from hrljax.experiment.grid import resolve
+from hrljax.experiment.runner import RunOptions, run_experiment
+from hrljax.experiment.spec import load_spec
+from tests.helpers import read_runs, tiny
+
+METRICS = ["reward", "duration_s", "steps", "objects_out", "moves_y"]
+
+
+def run(tmp_path, name, raw, **opts):
+    out = tmp_path / name
+    run_experiment(load_spec(raw), RunOptions(out=out, progress=False, **opts))
+    return read_runs(out)
+
+
+def test_batch_invariance_over_replicates_and_chunks(tmp_path):
+    """Replicates 0-7 give bit-identical runs with 8 or 512 replicates, whatever the chunking."""
+    small = run(tmp_path, "r8", tiny(experiment__replicates=8), chunk_size=3)
+    big = run(tmp_path, "r512", tiny(experiment__replicates=512))
+    big8 = big[big["replicate"] < 8].reset_index(drop=True)
+    assert len(small) == 8 * 6
+    for m in METRICS:
+        np.testing.assert_array_equal(small[m].to_numpy(), big8[m].to_numpy(), err_msg=m)
+    # the runs differ from one another (the test is not comparing constants)
+    per_run = small.groupby("replicate")["duration_s"].sum()
+    assert per_run.nunique() > 1
+
+
+def test_deterministic_rerun(tmp_path):
+    a = run(tmp_path, "a", tiny())
+    b = run(tmp_path, "b", tiny())
+    pd.testing.assert_frame_equal(a, b)
+
+
+def test_cell_identity_not_position(tmp_path):
+    """A cell's runs do not depend on what else is in the grid (keys come from its settings)."""
+    alone = run(tmp_path, "alone", tiny(learner__alpha=0.1))
+    grid = run(tmp_path, "grid", tiny(learner__alpha=[0.3, 0.1]))
+    cell = grid[grid["learner.alpha"] == 0.1].reset_index(drop=True)
+    for m in METRICS:
+        np.testing.assert_array_equal(alone[m].to_numpy(), cell[m].to_numpy(), err_msg=m)
+
+
+def test_grid_axes_static_and_dynamic(tmp_path):
+    spec = load_spec(tiny(learner__alpha=[0.05, 0.1], env__max_actions=[20, 25]))
+    grid = resolve(spec)
+    assert len(grid.cells) == 4
+    assert len(grid.groups) == 2  # max_actions changes the scan length: two programs
+    assert {len(g.cells) for g in grid.groups} == {2}  # alpha is vmapped inside each
+    assert grid.columns == ["env.max_actions", "learner.alpha"]
+
+
+def test_pair_over_gives_common_random_numbers(tmp_path):
+    """Cells differing only in a paired setting share run keys; others do not."""
+    paired = resolve(load_spec(tiny(learner__alpha=[0.05, 0.1], experiment__pair_over=["learner"])))
+    assert len({c.key_id for c in paired.cells}) == 1
+    unpaired = resolve(load_spec(tiny(learner__alpha=[0.05, 0.1])))
+    assert len({c.key_id for c in unpaired.cells}) == 2
+    out = run(tmp_path, "paired", tiny(learner__alpha=[0.05, 0.1], experiment__pair_over=["learner"],
+                                       trial__episodes=1))
+    first = out[out["episode"] == 1]
+    # episode 1 starts from Q = 0 in both cells: same keys give the very same first episode
+    a = first[first["learner.alpha"] == 0.05]["duration_s"].to_numpy()
+    b = first[first["learner.alpha"] == 0.1]["duration_s"].to_numpy()
+    np.testing.assert_array_equal(a, b)
+
+
+def test_results_folder_contents(tmp_path):
+    out = tmp_path / "res"
+    run_experiment(load_spec(tiny()), RunOptions(out=out, progress=False))
+    for name in ("runs.parquet", "done.parquet", "spec.json", "meta.json", "summary.csv", "summary.md", "curves.png"):
+        assert (out / name).exists(), name
+    df = pd.read_parquet(out / "runs.parquet")
+    assert {"cell", "replicate", "episode", "reward", "duration_s", "success", "objects_out"} <= set(df.columns)
+    assert sorted(df["episode"].unique()) == list(range(1, 7))
+    summary = pd.read_csv(out / "summary.csv")
+    assert summary.loc[0, "runs"] == 8
+    mean_all = df.groupby("replicate")["duration_s"].mean().mean()
+    assert summary.loc[0, "duration_s:all:mean"] == pytest.approx(mean_all, rel=1e-6)
+    lo, hi = summary.loc[0, "duration_s:all:lo"], summary.loc[0, "duration_s:all:hi"]
+    assert lo < mean_all < hi
+    text = (out / "summary.md").read_text()
+    assert "10.4" in text  # the paper's number stands beside ours
+    import json
+
+    meta = json.loads((out / "meta.json").read_text())
+    for key in ("jax", "hrljax", "devices", "git_commit", "source_sha256", "matmul_precision"):
+        assert key in meta
+
+
+def test_incompatible_results_folder_is_refused(tmp_path):
+    from hrljax.core.errors import ResultsError
+
+    out = tmp_path / "res"
+    run_experiment(load_spec(tiny()), RunOptions(out=out, progress=False))
+    with pytest.raises(ResultsError, match="different"):
+        run_experiment(load_spec(tiny(learner__alpha=0.3)), RunOptions(out=out, progress=False))
+    run_experiment(load_spec(tiny(learner__alpha=0.3)), RunOptions(out=out, progress=False, fresh=True))
+
+
+def test_more_replicates_reuse_finished_runs(tmp_path):
+    out = tmp_path / "res"
+    r1 = run_experiment(load_spec(tiny(experiment__replicates=4)), RunOptions(out=out, progress=False))
+    assert r1.skipped_runs == 0
+    r2 = run_experiment(load_spec(tiny(experiment__replicates=8)), RunOptions(out=out, progress=False))
+    assert r2.skipped_runs == 4
+    full = run(tmp_path, "full", tiny(experiment__replicates=8))
+    pd.testing.assert_frame_equal(read_runs(out)[METRICS], full[METRICS])
