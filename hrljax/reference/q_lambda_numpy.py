@@ -24,8 +24,12 @@ class QLambdaNumpy:
     def is_greedy(self, s, a, mask):
         return a in self.greedy_set(s, mask)
 
-    def update(self, s, a, r, s_next, terminal, a_next, next_mask):
-        """One step; returns whether ``a_next`` was greedy (no cut)."""
+    def update(self, s, a, r, s_next, terminal, a_next, next_mask, vectorised=False):
+        """One step; returns whether ``a_next`` was greedy (no cut).
+
+        ``vectorised=True`` does the "for all (s, a)" sweep with whole-array NumPy
+        operations (what the benchmark baseline uses); the default loops pair by pair.
+        """
         if terminal:
             target = r
         else:
@@ -35,6 +39,10 @@ class QLambdaNumpy:
         delta = target - self.Q[s, a]
         self.e[s, a] += 1.0
         greedy = self.is_greedy(s_next, a_next, next_mask)
+        if vectorised:
+            self.Q += self.alpha * delta * self.e
+            self.e *= self.gamma * self.lam if greedy else 0.0
+            return greedy
         for i in range(self.Q.shape[0]):
             for j in range(self.Q.shape[1]):
                 self.Q[i, j] += self.alpha * delta * self.e[i, j]

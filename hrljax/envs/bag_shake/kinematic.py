@@ -119,7 +119,7 @@ def bag_shake_schema() -> Schema:
               doc="N0: clamping force of the tied knot with nothing hanging in it"),
         Float("object_mass_g", 10.0, lo=0.0, lo_open=True, unit="g", source="assumption",
               doc="mass of one object (a screw)"),
-        Float("slip_mobility", 80.0, lo=0.0, unit="mm/(N s)", source="time-scale constant",
+        Float("slip_mobility", 60.0, lo=0.0, unit="mm/(N s)", source="time-scale constant",
               doc="c: slip rate per newton of excess force (see module doc)"),
         Float("relax_time_s", 2.0, lo=0.0, lo_open=True, unit="s", source="time-scale constant",
               doc="tau: elastic spring-back time of a partly pulled knot"),

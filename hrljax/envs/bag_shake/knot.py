@@ -22,10 +22,13 @@ part along the knot and ``F_v`` across it. Solved for two taut handles at +-alph
 
 An acceleration across the knot has to be carried by the spread of the handles'
 triangular stripes (the sector of small angle theta, Eqs. 11-12 and Fig. 7) and so
-reaches the sliding direction only as ``sin(theta) |F_v|``. When the sideways part is
-so large that the other handle would have to push (``F_u' > F_z tan alpha``), it
-goes slack and one handle carries the whole load, ``T = sqrt(F_z^2 + F_u'^2)`` (the two
-expressions meet at the boundary). The holding force is friction against the normal
+reaches the sliding direction only as ``sin(theta) |F_v|``. The same split is kept for
+any sideways load: the handles are wide stripes whose admissible forces span a sector
+(Eqs. 11-12), so both stay loaded rather than one going slack as two strings would. (A
+slack-handle variant, ``T = |F|`` beyond ``F_u' > F_z tan alpha``, was tried and
+rejected: it makes a downward acceleration *close* a sideways-pulled knot, against
+Section V, while this one agrees with both Eq. 6 and Section V for every load.)
+The holding force is friction against the normal
 load, ``mu (F_z + N0)`` (Eq. 15's right-hand side), where ``N0`` is a preload of the tied
 knot (an assumption: a tied knot clamps a little even with nothing hanging in it;
 ``N0 = 0`` recovers Eqs. 6 and 15 exactly). The knot slides when the excess
@@ -70,9 +73,7 @@ def pulling_tension(force, alpha_rad, theta_rad, u, v):
     f_z = jnp.maximum(force[2], 0.0)
     f_side = jnp.abs(jnp.dot(force, u)) + jnp.sin(theta_rad) * jnp.abs(jnp.dot(force, v))
     f_side = jnp.where(force[2] > 0.0, f_side, 0.0)  # a detached load pulls on nothing
-    both_taut = f_side <= f_z * jnp.tan(alpha_rad)
-    shared = f_z / (2.0 * jnp.cos(alpha_rad)) + f_side / (2.0 * jnp.sin(alpha_rad))
-    return jnp.where(both_taut, shared, jnp.sqrt(f_z * f_z + f_side * f_side))
+    return f_z / (2.0 * jnp.cos(alpha_rad)) + f_side / (2.0 * jnp.sin(alpha_rad))
 
 
 def holding_force(force, mu, preload_n):
