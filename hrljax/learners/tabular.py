@@ -22,8 +22,20 @@ def best_actions(q_row, mask):
 
 
 def uniform_choice(key, allowed):
-    """A uniformly random index among ``allowed`` (a boolean vector)."""
-    return jax.random.categorical(key, jnp.where(allowed, 0.0, -jnp.inf))
+    """A uniformly random index among ``allowed`` (a boolean vector).
+
+    One uniform draw picks the k-th allowed index (k = floor(u * count)), instead of a
+    categorical draw's one Gumbel variate per action: the same distribution, a twentieth
+    of the random bits in the hot loop.
+    """
+    return pick(jax.random.uniform(key), allowed)
+
+
+def pick(u, allowed):
+    """The index of the ``floor(u * count)``-th allowed entry, for ``u`` uniform in [0, 1)."""
+    count = jnp.sum(allowed)
+    k = jnp.minimum(jnp.floor(u * count), count - 1).astype(jnp.int32)
+    return jnp.argmax(allowed & (jnp.cumsum(allowed) - 1 == k)).astype(jnp.int32)
 
 
 def epsilon_greedy(key, q_row, mask, epsilon, *, explore_among: str = "non_best"):
@@ -36,9 +48,9 @@ def epsilon_greedy(key, q_row, mask, epsilon, *, explore_among: str = "non_best"
     lands on a best action counts as greedy, so Watkins' trace is cut only by actions
     that really are off-policy.
     """
-    k_explore, k_pick = jax.random.split(key)
+    u_explore, u_pick = jax.random.uniform(key, (2,))
     best = best_actions(q_row, mask)
     others = mask & ~best if explore_among == "non_best" else mask
-    explore = (jax.random.uniform(k_explore) < epsilon) & jnp.any(others)
-    action = uniform_choice(k_pick, jnp.where(explore, others, best))
+    explore = (u_explore < epsilon) & jnp.any(others)
+    action = pick(u_pick, jnp.where(explore, others, best))
     return action, best[action]
