@@ -21,8 +21,9 @@ import pandas as pd  # noqa: E402
 MAX_CELLS_IN_LEGEND = 12
 
 
-def episode_bands(runs: pd.DataFrame, metric: str, smoothing: float | None = None) -> pd.DataFrame:
-    """Per cell and episode: mean and 95 % normal band of ``metric`` over runs.
+def episode_bands(runs: pd.DataFrame, metric: str, smoothing: float | None = None, band: str = "ci") -> pd.DataFrame:
+    """Per cell and episode: mean of ``metric`` over runs with a band: ``"ci"``, the 95 %
+    normal confidence band of the mean; ``"sd"``, +-1 standard deviation over runs.
 
     With ``smoothing`` (e.g. 0.8, the CQ paper's damping factor), each run's series is
     exponentially smoothed first: ``s_t = smoothing * s_{t-1} + (1 - smoothing) * x_t``.
@@ -33,9 +34,72 @@ def episode_bands(runs: pd.DataFrame, metric: str, smoothing: float | None = Non
             lambda x: x.ewm(alpha=1 - smoothing, adjust=False).mean())
     g = df.groupby(["cell", "episode"])[metric]
     out = g.agg(["mean", "std", "count"]).reset_index()
-    half = 1.96 * out["std"].fillna(0) / np.sqrt(out["count"].clip(lower=1))
+    sd = out["std"].fillna(0)
+    half = sd if band == "sd" else 1.96 * sd / np.sqrt(out["count"].clip(lower=1))
     out["lo"], out["hi"] = out["mean"] - half, out["mean"] + half
     return out
+
+
+def cell_colours(cells) -> dict[int, str]:
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    return {c["index"]: colours[i % len(colours)] for i, c in enumerate(cells)}
+
+
+def cell_label(cell) -> str:
+    return ", ".join(f"{k}={v}" for k, v in cell["label"].items() if v is not None) or "ours"
+
+
+def draw_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: int, cells=None) -> None:
+    """The paper's window means of ``metric`` as dashed segments over their windows."""
+    shown = None if cells is None else {c["index"] for c in cells}
+    for claim in ctx.claims:
+        if claim.stat != metric:
+            continue
+        x0 = 1 if claim.window == "all" else max(1, n_ep - ctx.table.last + 1)
+        targets = [c for c in ctx.select(claim.where, "paper") if shown is None or c["index"] in shown]
+        for c in targets:
+            ax.hlines(claim.value, x0, n_ep, colors=colour[c["index"]], linestyles="--", lw=1.2)
+        if targets:
+            ax.annotate(f"paper {claim.value:g} ({claim.window})", (n_ep, claim.value), fontsize=7,
+                        ha="right", va="bottom")
+
+
+def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
+    """One ``[[figure]]`` of an experiment (see :class:`hrljax.experiment.spec.Figure`)."""
+    cells = ctx.select(fig_spec.where, f"figure '{fig_spec.name}'") if fig_spec.where else ctx.cells
+    colour = cell_colours(ctx.cells)
+    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    bands = episode_bands(runs, fig_spec.metric, fig_spec.smoothing, fig_spec.band)
+    n_ep = int(runs["episode"].max())
+    if fig_spec.shade and fig_spec.shade in runs.columns:
+        ax2 = ax.twinx()
+        shade = runs.assign(_on=(runs[fig_spec.shade] > 0).astype(float)).groupby(["cell", "episode"])["_on"].mean()
+        for c in cells:
+            if c["index"] in shade.index.get_level_values(0):
+                share = shade.loc[c["index"]]
+                ax2.bar(share.index, share.values, width=1.0, color=colour[c["index"]], alpha=0.15, lw=0)
+        ax2.set_ylim(0, 1)
+        ax2.set_ylabel(f"share of runs with {fig_spec.shade} (bars)", fontsize=8)
+    for c in cells:
+        b = bands[bands["cell"] == c["index"]]
+        if b.empty:
+            continue
+        ax.plot(b["episode"], b["mean"], color=colour[c["index"]], lw=1.6, label=cell_label(c))
+        ax.fill_between(b["episode"], b["lo"], b["hi"], color=colour[c["index"]], alpha=0.2, lw=0)
+    draw_claims(ax, ctx, fig_spec.metric, colour, n_ep, cells)
+    band = "+-1 s.d. over runs" if fig_spec.band == "sd" else "95 % band of the mean"
+    smooth = f", exponentially smoothed ({fig_spec.smoothing:g})" if fig_spec.smoothing is not None else ""
+    ax.set_title((fig_spec.title or fig_spec.metric) + f"\nmean and {band}{smooth}, "
+                 f"{ctx.record['replicates']} runs per cell", fontsize=9)
+    ax.set_xlabel("episode")
+    ax.set_ylabel(fig_spec.ylabel or fig_spec.metric)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    ax.set_zorder(1)
+    ax.patch.set_visible(False)
+    fig.tight_layout()
+    fig.savefig(ctx.out / f"{fig_spec.name}.png", dpi=120)
+    plt.close(fig)
 
 
 def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
@@ -46,26 +110,16 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
     nrow = int(np.ceil(len(metrics) / ncol))
     fig, axes = plt.subplots(nrow, ncol, figsize=(5.2 * ncol, 3.6 * nrow), squeeze=False)
     cells = ctx.cells
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    colour = {c["index"]: colours[i % len(colours)] for i, c in enumerate(cells)}
-    last = ctx.table.last
+    colour = cell_colours(cells)
     for ax, m in zip(axes.flat, metrics):
         bands = episode_bands(runs, m)
         for c in cells:
             b = bands[bands["cell"] == c["index"]]
             if b.empty:
                 continue
-            label = ", ".join(f"{k}={v}" for k, v in c["label"].items() if v is not None) or "ours"
-            ax.plot(b["episode"], b["mean"], color=colour[c["index"]], lw=1.5, label=label)
+            ax.plot(b["episode"], b["mean"], color=colour[c["index"]], lw=1.5, label=cell_label(c))
             ax.fill_between(b["episode"], b["lo"], b["hi"], color=colour[c["index"]], alpha=0.2, lw=0)
-        n_ep = int(runs["episode"].max())
-        for claim in ctx.claims:
-            if claim.stat != m:
-                continue
-            x0 = 1 if claim.window == "all" else max(1, n_ep - last + 1)
-            for c in ctx.select(claim.where, "paper"):
-                ax.hlines(claim.value, x0, n_ep, colors=colour[c["index"]], linestyles="--", lw=1.2)
-            ax.annotate(f"paper {claim.value:g}", (n_ep, claim.value), fontsize=7, ha="right", va="bottom")
+        draw_claims(ax, ctx, m, colour, int(runs["episode"].max()))
         unit = ctx.metric_info.get(m, {}).get("unit")
         ax.set_title(m + (f" ({unit})" if unit else ""), fontsize=10)
         ax.set_xlabel("episode")

@@ -31,7 +31,7 @@ import pandas as pd
 from hrljax.core.errors import ResultsError, SpecError, did_you_mean
 from hrljax.experiment import stats
 from hrljax.experiment.results import SPEC, atomic_write_text, load_done, load_runs
-from hrljax.experiment.spec import Claim, Compare, TableSpec, parse_reporting
+from hrljax.experiment.spec import Claim, Compare, Figure, TableSpec, parse_reporting
 
 
 @dataclass
@@ -43,6 +43,7 @@ class Context:
     table: TableSpec
     claims: list[Claim]
     compares: list[Compare]
+    figures: list[Figure]
 
     @classmethod
     def load(cls, out: Path) -> "Context":
@@ -50,8 +51,8 @@ class Context:
         if not path.exists():
             raise ResultsError(f"{out} is not an hrljax results folder (no {SPEC})")
         record = json.loads(path.read_text())
-        table, claims, compares = parse_reporting(record.get("reporting", {}))
-        return cls(Path(out), record, table, claims, compares)
+        table, claims, compares, figures = parse_reporting(record.get("reporting", {}))
+        return cls(Path(out), record, table, claims, compares, figures)
 
     @property
     def cells(self) -> list[dict[str, Any]]:
@@ -94,8 +95,9 @@ class Context:
         return [c for c in self.cells if all(value(c, col) == v for col, v in where.items())]
 
 
-def validate_reporting(metric_names: list[str], table: TableSpec, claims: list[Claim], compares: list[Compare]) -> None:
-    """Every name used by [table], [[paper]] and [[compare]] must exist (checked before compiling)."""
+def validate_reporting(metric_names: list[str], table: TableSpec, claims: list[Claim], compares: list[Compare],
+                       figures: list[Figure] = ()) -> None:
+    """Every name used by [table], [[paper]], [[compare]] and [[figure]] must exist (checked before compiling)."""
     metrics = set(metric_names)
 
     def need(name, where, pool):
@@ -116,6 +118,10 @@ def validate_reporting(metric_names: list[str], table: TableSpec, claims: list[C
     for c in compares:
         for m in c.stats:
             need(m, "compare.metrics", pool)
+    for f in figures:
+        need(f.metric, f"figure '{f.name}'", metrics)
+        if f.shade is not None:
+            need(f.shade, f"figure '{f.name}'.shade", metrics)
 
 
 # -- per-run statistics -------------------------------------------------------------------
@@ -390,4 +396,6 @@ def write_summary(out: Path, grid=None) -> str:
     from hrljax.experiment import plots
 
     plots.learning_curves(ctx, runs)
+    for fig in ctx.figures:
+        plots.episode_figure(ctx, runs, fig)
     return text

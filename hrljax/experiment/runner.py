@@ -249,7 +249,8 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
     opts = opts or RunOptions()
     enable_compilation_cache()
     grid = resolve(spec)
-    reduce.validate_reporting([m["name"] for m in metric_records(grid)], spec.table, spec.claims, spec.compares)
+    reduce.validate_reporting([m["name"] for m in metric_records(grid)], spec.table, spec.claims, spec.compares,
+                              spec.figures)
     out = Path(opts.out) if opts.out is not None else Path("results") / spec.name
     store = ResultStore(out, grid, fresh=opts.fresh)
     mesh = device_mesh()

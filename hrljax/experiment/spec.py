@@ -13,6 +13,7 @@ An experiment is a TOML file in ``experiments/`` (see ``experiments/q_lambda_bag
     [[table.ratio]]              # per-run ratios of summed metrics (e.g. share of Y moves)
     [[paper]]                    # the paper's numbers, shown beside ours
     [[compare]]                  # significance tests between named cells
+    [[figure]]                   # extra per-episode figures (smoothing, shading, bands)
 
 Any setting may be a list: the cartesian product of all lists is the grid. A component's
 ``name`` may be a list too (e.g. two learners on the same seeds). Everything is checked
@@ -35,7 +36,7 @@ from hrljax.core.errors import SpecError, did_you_mean
 from hrljax.core.settings import Setting
 
 COMPONENT_KINDS = ("env", "learner", "advisor", "trial")
-SECTIONS = ("experiment", *COMPONENT_KINDS, "table", "paper", "compare")
+SECTIONS = ("experiment", *COMPONENT_KINDS, "table", "paper", "compare", "figure")
 EXPERIMENT_KEYS = {
     "name": "experiment name (defaults to the file name)",
     "title": "one line saying what the experiment reproduces",
@@ -43,6 +44,7 @@ EXPERIMENT_KEYS = {
     "description": "longer text shown by 'hrljax show'",
     "seed": "experiment seed (an integer >= 0)",
     "replicates": "runs per grid cell (an integer >= 1)",
+    "replicates_cpu": "runs per grid cell when the default device is a CPU (else 'replicates')",
     "pair_over": "settings (or sections) left out of the run keys, so cells that differ only "
                  "in them see the same random numbers (a paired comparison)",
     "interpretation": "readings of the paper chosen where it is ambiguous",
@@ -94,6 +96,21 @@ class Compare:
 
 
 @dataclass
+class Figure:
+    """A per-episode figure: ``metric`` per cell (mean and a band), optionally smoothed,
+    with the share of runs in which ``shade`` is non-zero drawn as a background."""
+
+    name: str
+    metric: str
+    title: str = ""
+    smoothing: float | None = None
+    band: str = "ci"  # "ci": 95 % confidence band of the mean; "sd": +-1 standard deviation
+    shade: str | None = None
+    where: dict[str, Any] = field(default_factory=dict)
+    ylabel: str = ""
+
+
+@dataclass
 class TableSpec:
     metrics: list[str] | None
     last: int
@@ -118,7 +135,8 @@ class ExperimentSpec:
     source: str  # file path or "<python>"
     source_sha256: str
     overrides: list[str] = field(default_factory=list)
-    raw: dict[str, Any] = field(default_factory=dict)  # the table/paper/compare sections as given
+    raw: dict[str, Any] = field(default_factory=dict)  # the table/paper/compare/figure sections as given
+    figures: list[Figure] = field(default_factory=list)
 
 
 # -- finding experiment files ---------------------------------------------------------
@@ -235,8 +253,11 @@ def load_spec(name_or_path: str | Path | dict, overrides: list[str] | tuple = ()
                             f"allowed: {', '.join(EXPERIMENT_KEYS)}")
     default_name = Path(source).stem if source != "<python>" else "experiment"
     name = _str(exp.get("name", default_name), "experiment.name")
-    reps = _int(replicates if replicates is not None else exp.get("replicates", 16),
-                "replicates (--seeds)" if replicates is not None else "experiment.replicates", lo=1)
+    if replicates is None and "replicates_cpu" in exp and _default_backend() == "cpu":
+        reps = _int(exp["replicates_cpu"], "experiment.replicates_cpu", lo=1)
+    else:
+        reps = _int(replicates if replicates is not None else exp.get("replicates", 16),
+                    "replicates (--seeds)" if replicates is not None else "experiment.replicates", lo=1)
     the_seed = _int(seed if seed is not None else exp.get("seed", 0),
                     "--seed" if seed is not None else "experiment.seed", lo=0, hi=2**31 - 1)
     pair_over = exp.get("pair_over", [])
@@ -248,7 +269,7 @@ def load_spec(name_or_path: str | Path | dict, overrides: list[str] | tuple = ()
         if p.split(".")[0] not in COMPONENT_KINDS:
             raise SpecError(f"experiment.pair_over: {p!r} must start with one of {', '.join(COMPONENT_KINDS)}")
 
-    table, claims, compares = parse_reporting(raw)
+    table, claims, compares, figures = parse_reporting(raw)
     return ExperimentSpec(
         name=name,
         title=_str(exp.get("title", ""), "experiment.title"),
@@ -263,17 +284,43 @@ def load_spec(name_or_path: str | Path | dict, overrides: list[str] | tuple = ()
         source=source,
         source_sha256=hashlib.sha256(text.encode()).hexdigest(),
         overrides=list(overrides),
-        raw={k: raw[k] for k in ("table", "paper", "compare") if k in raw},
+        raw={k: raw[k] for k in ("table", "paper", "compare", "figure") if k in raw},
+        figures=figures,
     )
 
 
-def parse_reporting(raw: dict[str, Any]) -> tuple[TableSpec, list[Claim], list[Compare]]:
-    """The table spec, claims and comparisons from their raw sections (as stored in spec.json)."""
+def parse_reporting(raw: dict[str, Any]) -> tuple[TableSpec, list[Claim], list[Compare], list[Figure]]:
+    """The table spec, claims, comparisons and figures from their raw sections (as in spec.json)."""
     return (
         _table(raw.get("table", {})),
         [_claim(c, i) for i, c in enumerate(_list_of_tables(raw.get("paper", []), "paper"))],
         [_compare(c, i) for i, c in enumerate(_list_of_tables(raw.get("compare", []), "compare"))],
+        [_figure(f, i) for i, f in enumerate(_list_of_tables(raw.get("figure", []), "figure"))],
     )
+
+
+def _figure(f: dict, i: int) -> Figure:
+    where = f"figure[{i}]"
+    _allowed_keys(f, ("name", "metric", "title", "smoothing", "band", "shade", "where", "ylabel"), where)
+    for key in ("name", "metric"):
+        if not isinstance(f.get(key), str):
+            raise SpecError(f"{where} needs {key} = \"...\"")
+    smoothing = f.get("smoothing")
+    if smoothing is not None:
+        smoothing = _num(smoothing, f"{where}.smoothing")
+        if not 0.0 <= smoothing < 1.0:
+            raise SpecError(f"{where}.smoothing = {smoothing} must be in [0, 1)")
+    band = f.get("band", "ci")
+    if band not in ("ci", "sd"):
+        raise SpecError(f"{where}.band = {band!r} must be 'ci' or 'sd'")
+    return Figure(f["name"], f["metric"], f.get("title", ""), smoothing, band, f.get("shade"),
+                  f.get("where", {}), f.get("ylabel", ""))
+
+
+def _default_backend() -> str:
+    import jax
+
+    return jax.default_backend()
 
 
 def _str(v, where):
