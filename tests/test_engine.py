@@ -113,3 +113,35 @@ def test_more_replicates_reuse_finished_runs(tmp_path):
     assert r2.skipped_runs == 4
     full = run(tmp_path, "full", tiny(experiment__replicates=8))
     pd.testing.assert_frame_equal(read_runs(out)[METRICS], full[METRICS])
+
+
+def test_large_batches_are_bitwise_invariant():
+    """A run inside a batch of 4096 equals the same run in a batch of 256, bit for bit.
+
+    Regression: XLA vectorised small float reductions (the 5 objects' Eq. 7 terms)
+    differently at >= 1024 runs, changing the last bit of ~19 % of rewards
+    (hrljax/core/numerics.py).
+    """
+    import jax
+    import jax.numpy as jnp
+
+    from hrljax.core import keys
+    from hrljax.envs.bag_shake import KinematicBagShake
+    from hrljax.learners.q_lambda import QLambda
+    from hrljax.trials.episodic import EpisodicTrial
+
+    env, ql = KinematicBagShake({}), QLambda({"trace_capacity": 22})
+    trial = EpisodicTrial({"episodes": 4})
+
+    def leaves(c):
+        return {s.name: jnp.asarray(s.to_leaf(s.default)) for s in c.schema if not s.static}
+
+    params = {"env": leaves(env), "learner": leaves(ql), "advisor": {}, "trial": {}}
+    params["env"]["slip_mobility"] = jnp.float32(120.0)  # more openings: more Eq. 7 terms
+    f = jax.jit(jax.vmap(trial.make(env, ql), in_axes=(0, None)))
+    rk = keys.run_keys(11, np.zeros(256), np.arange(256))
+    small = jax.tree.map(np.asarray, f(rk, params))
+    big = jax.tree.map(lambda x: np.asarray(x)[:256], f(jnp.concatenate([rk] * 16), params))
+    assert (small["reward"] > 0).mean() > 0.2
+    for k in small:
+        np.testing.assert_array_equal(small[k], big[k], err_msg=k)

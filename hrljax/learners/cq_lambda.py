@@ -144,6 +144,7 @@ from jax import lax
 from hrljax.advisors import linguistic as ling
 from hrljax.core import keys
 from hrljax.core.errors import SpecError
+from hrljax.core.numerics import fsum
 from hrljax.core.registry import register
 from hrljax.core.settings import Bool, Choice, Float, Int, Prob, Schema, merge_schemas
 from hrljax.core.types import EnvSpec, MetricSpec
@@ -373,7 +374,7 @@ class CQLambda(QLambda):
         l_used = moving_success(cs.rewards, hp)
         n = hp["window"]
         in_window = jnp.arange(cs.rewards.shape[0]) < n
-        baseline = jnp.sum(jnp.where(in_window, cs.rewards, 0.0)) / jnp.asarray(n, jnp.float32)
+        baseline = fsum(jnp.where(in_window, cs.rewards, 0.0)) / jnp.asarray(n, jnp.float32)
 
         # back-up procedure (Sec. 7): erase the advice of an advised episode that did worse
         changed = jnp.any(cs.advice_delta != 0.0)

@@ -67,6 +67,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from hrljax.core.numerics import dot3, fsum, norm3
 from hrljax.core.settings import Choice, Float, Int, Schema
 from hrljax.core.types import Env, EnvSpec, MetricSpec
 from hrljax.envs.bag_shake import grid, knot
@@ -166,7 +167,7 @@ def move_phases(delta_m, speed, accel, dwell):
     Trapezoid (accelerate, cruise, decelerate) or triangle when ``d < v^2 / a``, then
     the dwell. ``delta_m`` is the displacement in metres.
     """
-    d = jnp.sqrt(jnp.sum(delta_m**2))
+    d = norm3(delta_m)
     direction = delta_m / jnp.maximum(d, 1e-12)
     d_full = speed * speed / accel
     trapezoid = d >= d_full
@@ -308,7 +309,7 @@ class KinematicBagShake(Env):
                 e0 = e1
             # objects leave the open bag over the open part of the phase
             open_from = jnp.where(opened, jnp.clip(open_s - t, 0.0, dt), dt)
-            rate = p["eject_rate_hz"] * (1.0 + p["eject_gain"] * jnp.sqrt(jnp.sum(acc**2)) / G)
+            rate = p["eject_rate_hz"] * (1.0 + p["eject_gain"] * norm3(acc) / G)
             hazard_end = hazard + rate * (dt - open_from)
             leaves = jnp.isinf(leave) & (noise.thresholds <= hazard_end) & opened
             when = t + open_from + (noise.thresholds - hazard) / jnp.maximum(rate, 1e-12)
@@ -322,7 +323,7 @@ class KinematicBagShake(Env):
         reg = jnp.where(jnp.isfinite(land), jnp.ceil(land / period - 1e-6) * period, jnp.inf)
         reg = jnp.maximum(reg, period)  # the first reading is at t_1 = period
         read_now = (reg > state.time_s) & (reg <= t)
-        reward = jnp.sum(jnp.where(read_now, p["reward_time_unit_s"] / jnp.where(read_now, reg, 1.0), 0.0))
+        reward = fsum(jnp.where(read_now, p["reward_time_unit_s"] / jnp.where(read_now, reg, 1.0), 0.0))
         registered = jnp.sum(reg <= t)
         n = leave.shape[0]
         emptied = registered == n
@@ -330,7 +331,7 @@ class KinematicBagShake(Env):
         truncated = (step >= self.max_steps) & ~emptied
         duration = jnp.where(emptied, jnp.max(jnp.where(jnp.isfinite(reg), reg, 0.0)), t)
 
-        moved = jnp.sum(delta**2) > 0
+        moved = dot3(delta, delta) > 0
         axis = jnp.argmax(jnp.abs(delta))
         info = {
             "duration_s": duration,

@@ -52,6 +52,8 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from hrljax.core.numerics import dot3
+
 G = 9.81  # m/s^2
 
 
@@ -71,7 +73,7 @@ def load_force(mass_kg, acc):
 def pulling_tension(force, alpha_rad, theta_rad, u, v):
     """Tension of the more loaded handle in newtons (Eqs. 13-14, see module doc)."""
     f_z = jnp.maximum(force[2], 0.0)
-    f_side = jnp.abs(jnp.dot(force, u)) + jnp.sin(theta_rad) * jnp.abs(jnp.dot(force, v))
+    f_side = jnp.abs(dot3(force, u)) + jnp.sin(theta_rad) * jnp.abs(dot3(force, v))
     f_side = jnp.where(force[2] > 0.0, f_side, 0.0)  # a detached load pulls on nothing
     return f_z / (2.0 * jnp.cos(alpha_rad)) + f_side / (2.0 * jnp.sin(alpha_rad))
 
