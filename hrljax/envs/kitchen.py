@@ -230,9 +230,9 @@ class Kitchen(Env):
 
     def reset(self, key, params):
         n, full = self.n, 2**self.n
-        k_mixed, k_any = jax.random.split(key)
-        mixed = jax.random.randint(k_mixed, (), 1, max(full - 1, 2))  # 1 .. 2^N - 2
-        anywhere = jax.random.randint(k_any, (), 0, full)
+        u = jax.random.uniform(key, (2,))  # one draw (see hrljax.learners.draws)
+        mixed = 1 + jnp.minimum(jnp.floor(u[0] * max(full - 2, 1)), max(full - 3, 0)).astype(jnp.int32)  # 1..2^N-2
+        anywhere = jnp.minimum(jnp.floor(u[1] * full), full - 1).astype(jnp.int32)  # 0..2^N-1
         close = jnp.select([params["placement"] == 0, params["placement"] == 1],
                            [mixed, anywhere], params["placement_mask"])
         pos = jnp.where((close >> jnp.arange(n)) & 1 == 1, CLOSE_TO_BOWL, AT_SHELF).astype(jnp.int32)

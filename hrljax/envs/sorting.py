@@ -110,9 +110,9 @@ class Sorting(Env):
         return (state.held * 4 + state.pos).astype(jnp.int32)
 
     def reset(self, key, params):
-        k_w, k_c = jax.random.split(key)
-        weight = jnp.where(jax.random.uniform(k_w) < params["p_high"], HIGH, LOW).astype(jnp.int32)
-        colour = jnp.where(jax.random.uniform(k_c) < params["p_blue"], BLUE, ORANGE).astype(jnp.int32)
+        u_weight, u_colour = jax.random.uniform(key, (2,))  # independent draws: colour tells nothing
+        weight = jnp.where(u_weight < params["p_high"], HIGH, LOW).astype(jnp.int32)
+        colour = jnp.where(u_colour < params["p_blue"], BLUE, ORANGE).astype(jnp.int32)
         state = SortingState(held=jnp.int32(EMPTY), pos=jnp.int32(HOME), weight=weight, colour=colour,
                              step=jnp.int32(0))
         return self.index(state), state
