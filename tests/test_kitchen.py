@@ -38,7 +38,7 @@ def test_state_and_action_counts(n, states, actions):
     env = Kitchen({"n_objects": n})
     assert env.spec.num_states == states == 3 * 3**n * 2**n
     assert env.spec.num_actions == actions == 4 + n
-    assert len(KitchenNumpy(n).num_actions * [0]) == actions
+    assert len(list(KitchenNumpy(n).states())) == states and KitchenNumpy(n).num_actions == actions
 
 
 def test_index_roundtrip_and_layout_match_the_reference():

@@ -49,7 +49,8 @@ def before_samples(ks, v, a_pi, mask, p):
 
 @jax.jit
 def after_samples(ks, v, a, mask, reward, r_sg, terminal, p):
-    return jax.vmap(lambda k: ORACLE.after_action(k, AfterAction(jnp.int32(7), a, mask, v, reward, r_sg, terminal), p))(ks)
+    ctx = AfterAction(jnp.int32(7), a, mask, v, reward, r_sg, terminal)
+    return jax.vmap(lambda k: ORACLE.after_action(k, ctx, p))(ks)
 
 
 def assert_fits(samples, probs, what):

@@ -60,8 +60,8 @@ from hrljax.core.registry import register
 from hrljax.core.settings import Float, Int, Prob, Schema, merge_schemas
 from hrljax.core.teacher import REJECT
 from hrljax.core.types import EnvSpec, Learner, MetricSpec, Transition
-from hrljax.learners.q_learning import QLearning, QLearningState, act_uniforms, q_learning_schema, visit_epsilon
 from hrljax.learners import draws
+from hrljax.learners.q_learning import QLearning, QLearningState, act_uniforms, q_learning_schema, visit_epsilon
 from hrljax.learners.tabular import best_actions
 
 

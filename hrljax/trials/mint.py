@@ -139,6 +139,7 @@ class MintTrial(Trial):
                 executed = active & res.executed
                 feedback = jnp.where(res.executed, response.feedback, 0.0)
                 nmask = env.action_mask(nes, ep)
+                # next_action / next_greedy are for trace learners; MINT's Q-learning is one-step
                 tr = Transition(obs, a, learner.shaped_reward(r, r_sg, lp), nobs, terminal, info["truncated"],
                                 a, jnp.bool_(True), nmask, executed)
                 ls = learner.update(ls, tr, lp)  # line 27
