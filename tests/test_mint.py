@@ -19,9 +19,11 @@ from hrljax.envs.sorting import Sorting
 from hrljax.learners.mint import Mint
 from hrljax.learners.q_lambda import QLambda
 from hrljax.learners.q_learning import QLearning
+from hrljax.reference.kitchen_numpy import KitchenNumpy
 from hrljax.reference.mint_numpy import MintNumpy, QLearningNumpy
 from hrljax.trials.episodic import EpisodicTrial
 from hrljax.trials.mint import MintTrial
+from mint_runs import Runs, first_episode
 
 # A hand-made 4-state, 3-action task: state 3 allows only actions 0 and 2.
 S, A = 4, 3
@@ -288,54 +290,12 @@ KITCHEN_CELLS = [
     ({"beta_increase": 0.0}, {"p_reject": 1.0}),  # rejection of disasters only (Fig. 3B)
     ({}, {"p_suggest": 0.2, "temperature": 1.5, "p_feedback": 0.5, "feedback_accuracy": 0.8,
           "myopic": True, "p_undo": 0.3, "subgoals": True}),  # a bit of everything
+    ({"beta_increase": 0.0}, {"p_suggest": 1.0, "subgoals": True}),  # perfect, with subgoal rewards
+    ({"beta_increase": 0.0}, {"p_undo": 1.0, "p_reject": 1.0}),  # every mistake undone or stopped
 ]
-SORTING_EPISODES, SORTING_SEEDS = 30, 12
-SORTING_CELLS = [
-    ({"beta_increase": 0.0}, {"p_suggest": 1.0, "unsure_input": "random"}),  # Fig. 9B
-    ({}, {"p_suggest": 1.0, "unsure_input": "random"}),  # Fig. 9C
-    ({}, {"p_feedback": 1.0, "unsure_input": "hypothesis", "p_accept": 0.5, "equal_margin": 1.0}),
-    ({}, {}),
-]
-
-
-def cell_params(env, cells):
-    learner, advisor = Mint(), Oracle()
-    rows = [{"env": leaves(env), "learner": leaves(learner, **lo), "advisor": leaves(advisor, **ao), "trial": {}}
-            for lo, ao in cells]
-    return rows
-
-
-class Runs:
-    """``seeds`` replicates of every cell through one vmapped program."""
-
-    def __init__(self, env, cells, episodes, seeds):
-        self.env, self.learner, self.advisor = env, Mint(), Oracle()
-        self.trial = MintTrial({"episodes": episodes}).make(env, self.learner, self.advisor)
-        self.rows = cell_params(env, cells)
-        cell_ids = np.repeat(np.arange(len(cells)), seeds)
-        self.keys = keys.run_keys(0, cell_ids, np.tile(np.arange(seeds), len(cells)))
-        stacked = jax.tree.map(lambda *x: jnp.stack(x), *[self.rows[c] for c in cell_ids])
-        out = jax.jit(jax.vmap(self.trial))(self.keys, stacked)
-        self.out = {k: np.asarray(v).reshape(len(cells), seeds, -1) for k, v in out.items()}
-        self.seeds = seeds
-
-    def __getitem__(self, cell):
-        return {k: v[cell] for k, v in self.out.items()}
-
-
 @pytest.fixture(scope="module")
 def kitchen_runs():
     return Runs(Kitchen(), KITCHEN_CELLS, KITCHEN_EPISODES, KITCHEN_SEEDS)
-
-
-@pytest.fixture(scope="module")
-def sorting_runs():
-    return Runs(Sorting(), SORTING_CELLS, SORTING_EPISODES, SORTING_SEEDS)
-
-
-def first_episode(curve, level):
-    hits = np.flatnonzero(curve >= level - 1e-4)
-    return hits[0] + 1 if len(hits) else np.inf
 
 
 def test_a_perfect_suggester_teaches_the_kitchen_in_about_ten_episodes(kitchen_runs):
@@ -358,24 +318,44 @@ def test_rejecting_disasters_keeps_every_training_episode_off_the_floor(kitchen_
     assert (kitchen_runs[0]["reward"] < 0).any()  # without the human, disasters happen
 
 
-def test_every_channel_is_used_and_counted(kitchen_runs, sorting_runs):
+def test_every_channel_is_used_and_counted(kitchen_runs):
     mixed = kitchen_runs[3]
-    for name in ("advice_given", "feedback_given", "state_changes"):
+    for name in ("advice_given", "feedback_given", "state_changes", "robot_rejections"):
         assert mixed[name].sum() > 0, name
     assert (mixed["steps"] >= 1).all() and (mixed["steps"] <= 30).all()
-    doubting = sorting_runs[2]  # hypothesis feedback, questioning accepted half the time
-    assert doubting["feedback_given"].sum() > 0 and doubting["advice_given"].sum() == 0
+    assert (mixed["rejections_accepted"] == mixed["robot_rejections"]).all()  # p_accept = 1
 
 
-def test_random_box_input_needs_self_confidence(sorting_runs):
-    """Fig. 9B/C: random box advice stalls learning without self-confidence, not with it."""
-    without, with_sc = sorting_runs[0], sorting_runs[1]
-    assert without["eval_reward"][:, -5:].mean() < 5.0
-    assert with_sc["eval_reward"][:, -5:].mean() > 9.0
-    assert with_sc["robot_rejections"][:, 9:].sum() > 0 and with_sc["robot_rejections"][:, :9].sum() == 0
-    np.testing.assert_array_equal(with_sc["rejections_accepted"], with_sc["robot_rejections"])  # p_accept = 1
-    np.testing.assert_allclose(with_sc["beta"][0], np.minimum(np.maximum(np.arange(30) - 8, 0) * 0.2, 1.0),
-                               atol=1e-6)
+def start_distances(runs, cell):
+    """Fewest actions to success from each training episode's start (independent BFS)."""
+    env = runs.env
+    ep = runs.rows[cell]["env"]
+    ks = runs.keys[cell * runs.seeds:(cell + 1) * runs.seeds]
+    episodes = runs.out["reward"].shape[-1]
+    _, starts = jax.vmap(lambda k: jax.vmap(lambda e: env.reset(
+        keys.stream(keys.episode_key(k, e), keys.ENV), ep))(jnp.arange(episodes)))(ks)
+    kref = KitchenNumpy(3, (0, 1))
+    dist = kref.steps_to_success()
+    pos = np.asarray(starts.pos)
+    return np.vectorize(lambda i, e: dist[(0, tuple(int(x) for x in pos[i, e]), frozenset())])(
+        *np.meshgrid(np.arange(runs.seeds), np.arange(episodes), indexing="ij"))
+
+
+def test_the_step_loop_keeps_alg1_accounting_on_shortest_paths(kitchen_runs):
+    """A perfect suggester walks a shortest path every episode (subgoal rewards are not
+    part of ``reward``); a human who undoes every mistake and stops every disaster leaves
+    exactly the shortest path plus the steps spent on undos and rejections."""
+    perfect, d = kitchen_runs[4], start_distances(kitchen_runs, 4)
+    assert (perfect["reward"] == 100.0).all() and (perfect["success"] == 1.0).all()
+    np.testing.assert_array_equal(perfect["steps"], d)
+    np.testing.assert_array_equal(perfect["advice_given"], d)
+    careful, d = kitchen_runs[5], start_distances(kitchen_runs, 5)
+    assert set(np.unique(careful["reward"])) <= {0.0, 100.0} and careful["state_changes"].sum() > 0
+    won = careful["success"] == 1.0
+    assert won.sum() > 100
+    np.testing.assert_array_equal(careful["steps"][won],
+                                  (d + careful["state_changes"] + careful["human_rejections"])[won])
+    assert (careful["steps"][~won] == 30).all()
 
 
 def test_a_run_alone_equals_the_same_run_in_a_batch_over_advisor_settings(kitchen_runs):

@@ -11,6 +11,7 @@ from scipy import stats
 from hrljax.envs import sorting as S
 from hrljax.envs.sorting import Sorting
 from hrljax.reference.sorting_numpy import SortingNumpy
+from mint_runs import Runs
 
 
 def params(env, **over):
@@ -135,3 +136,46 @@ def test_truncated_only_after_max_steps():
     for t in range(7):
         _, s, r, done, info = env.step(None, s, S.GO_TO_BOX1 if t % 2 == 0 else S.GO_TO_HOME, p)
         assert not bool(done) and bool(info["truncated"]) == (t == 6)
+
+
+# -- the paper's sorting claims (Fig. 9), through the MINT trial ----------------------------
+NO_SC = {"beta_increase": 0.0}
+RANDOM_BOX = {"p_suggest": 1.0, "unsure_input": "random"}
+SORTING_CELLS = [
+    (NO_SC, RANDOM_BOX),  # Fig. 9B: random box advice, no self-confidence
+    ({}, RANDOM_BOX),  # Fig. 9C: the same with self-confidence (delta 0.2, I_min 7)
+    ({}, {"p_feedback": 1.0}),  # Fig. 9A: useful structural feedback (box: "I don't know")
+    ({}, {}),  # no input
+    ({}, {"p_suggest": 1.0, "unsure_input": "hypothesis", "p_accept": 0.5}),  # colour sorter, half-stubborn
+]
+
+
+@pytest.fixture(scope="module")
+def sorting_runs():
+    return Runs(Sorting(), SORTING_CELLS, episodes=30, seeds=12, n_eval=20)
+
+
+def test_random_box_input_needs_self_confidence(sorting_runs):
+    """Fig. 9B/C: random box advice stalls learning without self-confidence, not with it."""
+    without, with_sc = sorting_runs[0], sorting_runs[1]
+    assert without["eval_reward"][:, -5:].mean() < 5.0
+    assert with_sc["eval_reward"][:, -5:].mean() > 9.0
+    assert with_sc["robot_rejections"][:, 9:].sum() > 0 and with_sc["robot_rejections"][:, :9].sum() == 0
+    np.testing.assert_array_equal(with_sc["rejections_accepted"], with_sc["robot_rejections"])  # p_accept = 1
+    np.testing.assert_allclose(with_sc["beta"][0], np.minimum(np.maximum(np.arange(30) - 8, 0) * 0.2, 1.0),
+                               atol=1e-6)
+
+
+def test_structural_feedback_helps_and_never_names_a_box(sorting_runs):
+    """Fig. 9A: feedback on the structure only speeds learning over no input."""
+    feedback, alone = sorting_runs[2], sorting_runs[3]
+    assert feedback["eval_reward"][:, :10].mean() > alone["eval_reward"][:, :10].mean()
+    assert feedback["feedback_given"].sum() > 0 and feedback["advice_given"].sum() == 0
+    assert (alone["advice_given"] == 0).all() and (alone["feedback_given"] == 0).all()
+
+
+def test_a_stubborn_human_refuses_some_questionings(sorting_runs):
+    colour = sorting_runs[4]
+    asked, accepted = colour["robot_rejections"].sum(), colour["rejections_accepted"].sum()
+    assert asked > 20 and 0 < accepted < asked
+    assert stats.binomtest(int(accepted), int(asked), 0.5).pvalue > 1e-3
