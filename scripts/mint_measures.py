@@ -103,6 +103,16 @@ def table(title, names, out, level, paper_no_input):
     return result
 
 
+def curves(title, names, out, at):
+    print(f"\n{title}: mean (sd) eval_reward over seeds after episode ...")
+    print("| condition | " + " | ".join(str(e) for e in at) + " |")
+    print("| --- |" + " --- |" * len(at))
+    for i, name in enumerate(names):
+        ev = out["eval_reward"][i]
+        cells = [f"{ev[:, e - 1].mean():.1f} ({ev[:, e - 1].std():.1f})" for e in at]
+        print(f"| {name} | " + " | ".join(cells) + " |")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=50)
@@ -114,10 +124,12 @@ def main():
     names, out, took = run_task(Kitchen(), KITCHEN, args.kitchen_episodes, args.seeds)
     print(f"kitchen: {len(names) * args.seeds} runs x {args.kitchen_episodes} episodes in {took:.0f} s (incl. compile)")
     res["kitchen"] = table("Kitchen (Fig. 3)", names, out, 80.0, 111)
+    curves("Kitchen", names, out, [5, 10, 25, 50, 100, 150, 200])
     names, out, took = run_task(Sorting(), SORTING, args.sorting_episodes, args.seeds)
     print(f"\nsorting: {len(names) * args.seeds} runs x {args.sorting_episodes} episodes "
           f"in {took:.0f} s (incl. compile)")
     res["sorting"] = table("Sorting (Fig. 9)", names, out, 10.0, 16.5)
+    curves("Sorting", names, out, [3, 5, 10, 15, 20, 30, 60])
     if args.json:
         with open(args.json, "w") as f:
             json.dump(res, f, indent=1)
