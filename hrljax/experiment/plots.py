@@ -102,6 +102,43 @@ def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
     plt.close(fig)
 
 
+def heatmap(ctx, prs: pd.DataFrame, fig_spec, column: str) -> None:
+    """A ``kind = "heatmap"`` figure: the mean of a per-run statistic over two grid columns."""
+    cells = ctx.select(fig_spec.where, f"figure '{fig_spec.name}'") if fig_spec.where else ctx.cells
+    for axis in (fig_spec.x, fig_spec.y, fig_spec.facet):
+        if axis and axis not in ctx.columns:
+            from hrljax.core.errors import SpecError
+
+            raise SpecError(f"figure '{fig_spec.name}': '{axis}' is not a grid column ({', '.join(ctx.columns)})")
+    keep = {c["index"] for c in cells}
+    sub = prs[prs["cell"].isin(keep) & ~prs["nonfinite"]]
+    facets = [None] if not fig_spec.facet else sorted(sub[fig_spec.facet].dropna().unique(), key=str)
+    fig, axes = plt.subplots(1, len(facets), figsize=(3.6 * len(facets) + 1.2, 3.4), squeeze=False)
+    values = sub.groupby([c for c in (fig_spec.facet, fig_spec.y, fig_spec.x) if c])[column].mean()
+    vmin, vmax = float(values.min()), float(values.max())
+    for ax, facet in zip(axes.flat, facets):
+        part = values.loc[facet] if facet is not None else values
+        table = part.unstack(fig_spec.x)
+        im = ax.imshow(table.to_numpy(float), origin="lower", aspect="auto", vmin=vmin, vmax=vmax, cmap="viridis")
+        ax.set_xticks(range(table.shape[1]), [f"{v:g}" if isinstance(v, float) else str(v) for v in table.columns])
+        ax.set_yticks(range(table.shape[0]), [f"{v:g}" if isinstance(v, float) else str(v) for v in table.index])
+        for i in range(table.shape[0]):
+            for j in range(table.shape[1]):
+                v = table.iat[i, j]
+                if np.isfinite(v):
+                    ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=7,
+                            color="white" if v < (vmin + vmax) / 2 else "black")
+        ax.set_xlabel(fig_spec.x)
+        ax.set_ylabel(fig_spec.y)
+        if facet is not None:
+            ax.set_title(f"{fig_spec.facet} = {facet}", fontsize=9)
+    fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.85, label=f"{fig_spec.metric} ({fig_spec.window})")
+    fig.suptitle((fig_spec.title or fig_spec.metric) + f": mean over runs ({ctx.record['replicates']} per cell)",
+                 fontsize=10)
+    fig.savefig(ctx.out / f"{fig_spec.name}.png", dpi=120, bbox_inches="tight")
+    plt.close(fig)
+
+
 def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
     metrics = [m for m in ctx.table_metrics() if m in runs.columns]
     if not metrics:

@@ -119,7 +119,7 @@ def validate_reporting(metric_names: list[str], table: TableSpec, claims: list[C
         for m in c.stats:
             need(m, "compare.metrics", pool)
     for f in figures:
-        need(f.metric, f"figure '{f.name}'", metrics)
+        need(f.metric, f"figure '{f.name}'", pool if f.kind == "heatmap" else metrics)
         if f.shade is not None:
             need(f.shade, f"figure '{f.name}'.shade", metrics)
 
@@ -134,9 +134,11 @@ def _first_episode(mat: np.ndarray, op: str, value: float) -> np.ndarray:
 
 def per_run_stats(ctx: Context, runs: pd.DataFrame) -> pd.DataFrame:
     """One row per run: cell, replicate, label columns and every per-run statistic."""
-    metric_cols = [m for m in ctx.metric_info if m in runs.columns]
+    group_of = {c["index"]: c["group"] for c in ctx.cells}
+    metrics_of = {g["index"]: set(g["metrics"]) for g in ctx.record["groups"]}
     rows = []
     for cell_index, block in runs.groupby("cell", sort=True):
+        metric_cols = [m for m in ctx.metric_info if m in runs.columns and m in metrics_of[group_of[cell_index]]]
         reps = block["replicate"].to_numpy()
         n_ep = int(block["episode"].max())
         run_reps = reps.reshape(-1, n_ep)[:, 0]
@@ -397,5 +399,8 @@ def write_summary(out: Path, grid=None) -> str:
 
     plots.learning_curves(ctx, runs)
     for fig in ctx.figures:
-        plots.episode_figure(ctx, runs, fig)
+        if fig.kind == "heatmap":
+            plots.heatmap(ctx, prs, fig, stat_column(ctx, fig.metric, fig.window))
+        else:
+            plots.episode_figure(ctx, runs, fig)
     return text

@@ -102,17 +102,21 @@ def spec_record(grid: Grid) -> dict[str, Any]:
         "columns": grid.columns,
         "cells": [{"index": c.index, "cell_id": c.cell_id, "key_id": c.key_id, "group": c.group,
                    "label": c.label, "settings": c.settings} for c in grid.cells],
-        "groups": [{"index": g.index, "program": g.describe(), "cells": [c.index for c in g.cells]}
-                   for g in grid.groups],
+        "groups": [{"index": g.index, "program": g.describe(), "cells": [c.index for c in g.cells],
+                    "metrics": [m.name for m in group_metrics(g)]} for g in grid.groups],
     }
+
+
+def group_metrics(group) -> list:
+    comps = group.build()
+    return list(comps["trial"].metric_specs(comps["env"], comps["learner"]))
 
 
 def metric_records(grid: Grid) -> list[dict[str, Any]]:
     """The union of the per-episode metrics of every program of the grid."""
     seen: dict[str, dict[str, Any]] = {}
     for g in grid.groups:
-        comps = g.build()
-        for m in comps["trial"].metric_specs(comps["env"], comps["learner"]):
+        for m in group_metrics(g):
             seen.setdefault(m.name, {"name": m.name, "agg": m.agg, "doc": m.doc, "unit": m.unit, "better": m.better})
     return list(seen.values())
 

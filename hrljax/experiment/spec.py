@@ -97,17 +97,28 @@ class Compare:
 
 @dataclass
 class Figure:
-    """A per-episode figure: ``metric`` per cell (mean and a band), optionally smoothed,
-    with the share of runs in which ``shade`` is non-zero drawn as a background."""
+    """An extra figure of an experiment.
+
+    ``kind = "episodes"``: ``metric`` per episode for each cell (mean and a band),
+    optionally smoothed, with the share of runs in which ``shade`` is non-zero drawn as
+    bars behind it. ``kind = "heatmap"``: the mean over runs of ``metric`` (a metric,
+    ratio or threshold; over ``window``) on a grid of two columns ``x`` and ``y``, one
+    panel per value of ``facet``, for the cells selected by ``where``.
+    """
 
     name: str
     metric: str
     title: str = ""
+    kind: str = "episodes"
     smoothing: float | None = None
     band: str = "ci"  # "ci": 95 % confidence band of the mean; "sd": +-1 standard deviation
     shade: str | None = None
     where: dict[str, Any] = field(default_factory=dict)
     ylabel: str = ""
+    x: str = ""
+    y: str = ""
+    facet: str = ""
+    window: str = "all"
 
 
 @dataclass
@@ -301,10 +312,19 @@ def parse_reporting(raw: dict[str, Any]) -> tuple[TableSpec, list[Claim], list[C
 
 def _figure(f: dict, i: int) -> Figure:
     where = f"figure[{i}]"
-    _allowed_keys(f, ("name", "metric", "title", "smoothing", "band", "shade", "where", "ylabel"), where)
+    _allowed_keys(f, ("name", "metric", "title", "kind", "smoothing", "band", "shade", "where", "ylabel",
+                      "x", "y", "facet", "window"), where)
     for key in ("name", "metric"):
         if not isinstance(f.get(key), str):
             raise SpecError(f"{where} needs {key} = \"...\"")
+    kind = f.get("kind", "episodes")
+    if kind not in ("episodes", "heatmap"):
+        raise SpecError(f"{where}.kind = {kind!r} must be 'episodes' or 'heatmap'")
+    if kind == "heatmap" and not (isinstance(f.get("x"), str) and isinstance(f.get("y"), str)):
+        raise SpecError(f"{where}: a heatmap needs x and y, two grid columns")
+    window = f.get("window", "all")
+    if window not in WINDOWS:
+        raise SpecError(f"{where}.window = {window!r} must be one of {', '.join(WINDOWS)}")
     smoothing = f.get("smoothing")
     if smoothing is not None:
         smoothing = _num(smoothing, f"{where}.smoothing")
@@ -313,8 +333,8 @@ def _figure(f: dict, i: int) -> Figure:
     band = f.get("band", "ci")
     if band not in ("ci", "sd"):
         raise SpecError(f"{where}.band = {band!r} must be 'ci' or 'sd'")
-    return Figure(f["name"], f["metric"], f.get("title", ""), smoothing, band, f.get("shade"),
-                  f.get("where", {}), f.get("ylabel", ""))
+    return Figure(f["name"], f["metric"], f.get("title", ""), kind, smoothing, band, f.get("shade"),
+                  f.get("where", {}), f.get("ylabel", ""), f.get("x", ""), f.get("y", ""), f.get("facet", ""), window)
 
 
 def _default_backend() -> str:
