@@ -96,7 +96,8 @@ def test_step_matches_numpy_reference():
     """The JAX env and the independent float64 NumPy model agree step by step."""
     p = params()
     p["slip_mobility"] = jnp.float32(160.0)  # open more often so ejection and the scale are exercised
-    ref = BagShakeNumpy({k: float(v) for k, v in p.items()})
+    p["reward_timing"] = jnp.int32(1)  # per_reading: compare the scale step by step
+    ref = BagShakeNumpy({k: float(v) for k, v in p.items() if k != "reward_timing"})
     step = jax.jit(ENV.step)
     rng = np.random.default_rng(1)
     opened_episodes = 0
@@ -137,14 +138,17 @@ def test_episode_rewards_sum_to_eq7():
     noise = EpisodeNoise(jnp.float32(0.6), jnp.float32(20.0), jnp.asarray([0.1, 0.4, 0.8, 1.5, 2.5], jnp.float32))
     _, state = ENV.reset_with(noise)
     y3, ym3 = grid.state_index(1, 3), grid.state_index(1, -3)
-    total, a = 0.0, y3
+    total, a, rewards = 0.0, y3, []
     for _ in range(100):
         _, state, r, done, info = ENV.step(None, state, jnp.int32(a), p)
         total += float(r)
+        rewards.append(float(r))
         a = ym3 if a == y3 else y3
         if bool(done):
             break
     assert bool(done)
+    # reward_timing = "episode_end" (the default): R_n arrives with the last step only
+    assert all(r == 0.0 for r in rewards[:-1]) and rewards[-1] > 0
     land = np.asarray(state.leave_s) + np.sqrt(2 * 0.5 / 9.81)
     t_j = np.ceil(land / 0.25 - 1e-6) * 0.25
     assert total == pytest.approx(np.sum(60.0 / t_j), rel=1e-5)

@@ -34,8 +34,14 @@ What is simulated, step by step (one step = one action = one point-to-point move
    object that has landed by reading ``j`` at time ``t_j`` adds ``1 / t_j`` to the
    reward, with ``t_j`` in units of ``reward_time_unit_s``. The episode ends when the
    scale has registered every object (T of Eq. 7, reported as ``duration_s``) or after
-   ``max_actions`` actions (100), whichever is first. The per-step reward is the part
-   of Eq. 7 read during that step, so a whole episode's rewards sum to R_n exactly.
+   ``max_actions`` actions (100), whichever is first. When the learner receives R_n is
+   ``reward_timing``: ``"episode_end"`` (default) pays R_n with the episode's last step
+   and 0 before, as the CQ paper describes its learner ("At the end of the learning
+   episode the robot agent receives a numerical reward", Sec. 3; "performs a high
+   number of state-action transitions and only then evaluates its performance and
+   reward", Sec. 1); ``"per_reading"`` pays each step the part of Eq. 7 the scale read
+   during it (the knot paper's "the reward function is updated when a falling object
+   event is detected", Sec. I). Either way an episode's rewards sum to R_n exactly.
 
 Reading of Eq. 7's time unit. With ``t_j`` in seconds, Eq. 7 can never exceed
 5 / 0.25 s = 20, yet the CQ paper's success threshold is R-bar = 20 (Eq. 5) and it
@@ -73,6 +79,7 @@ from hrljax.core.types import Env, EnvSpec, MetricSpec
 from hrljax.envs.bag_shake import grid, knot
 
 G = knot.G
+EPISODE_END, PER_READING = 0, 1  # reward_timing
 
 
 def bag_shake_schema() -> Schema:
@@ -132,6 +139,8 @@ def bag_shake_schema() -> Schema:
               doc="height of the bag above the table (50 cm)"),
         Float("scale_period_s", 0.25, lo=0.0, lo_open=True, unit="s", source="CQ paper Eq. 7",
               doc="interval between scale readings"),
+        Choice("reward_timing", "episode_end", ("episode_end", "per_reading"), source="CQ paper Secs. 1, 3",
+               doc="when the learner receives R_n: all at the episode's end, or as the scale reads it"),
         Float("reward_time_unit_s", 60.0, lo=0.0, lo_open=True, unit="s", source="reading of Eq. 7",
               doc="unit of t_j in Eq. 7 (minutes; see module doc)"),
     ))
@@ -157,6 +166,7 @@ class BagState:
     open_s: jax.Array  # time the knot opened (inf: still closed)
     hazard: jax.Array  # cumulative leaving hazard since the knot opened
     leave_s: jax.Array  # f32[n_objects] time each object left the bag (inf: still in)
+    read_reward: jax.Array  # Eq. 7 read by the scale so far this episode
     step: jax.Array  # int32 actions taken
     noise: EpisodeNoise
 
@@ -254,6 +264,7 @@ class KinematicBagShake(Env):
             open_s=jnp.float32(jnp.inf),
             hazard=jnp.float32(0.0),
             leave_s=jnp.full((n,), jnp.inf, jnp.float32),
+            read_reward=jnp.float32(0.0),
             step=jnp.int32(0),
             noise=noise,
         )
@@ -323,13 +334,16 @@ class KinematicBagShake(Env):
         reg = jnp.where(jnp.isfinite(land), jnp.ceil(land / period - 1e-6) * period, jnp.inf)
         reg = jnp.maximum(reg, period)  # the first reading is at t_1 = period
         read_now = (reg > state.time_s) & (reg <= t)
-        reward = fsum(jnp.where(read_now, p["reward_time_unit_s"] / jnp.where(read_now, reg, 1.0), 0.0))
+        read = fsum(jnp.where(read_now, p["reward_time_unit_s"] / jnp.where(read_now, reg, 1.0), 0.0))
         registered = jnp.sum(reg <= t)
         n = leave.shape[0]
         emptied = registered == n
         step = state.step + 1
         truncated = (step >= self.max_steps) & ~emptied
         duration = jnp.where(emptied, jnp.max(jnp.where(jnp.isfinite(reg), reg, 0.0)), t)
+        read_total = state.read_reward + read
+        at_end = jnp.where(emptied | truncated, read_total, 0.0)
+        reward = jnp.where(p["reward_timing"] == PER_READING, read, at_end)
 
         moved = dot3(delta, delta) > 0
         axis = jnp.argmax(jnp.abs(delta))
@@ -345,6 +359,7 @@ class KinematicBagShake(Env):
         }
         new = BagState(
             pos=jnp.asarray(action, jnp.int32), time_s=t, swing_r=r, swing_v=rv, slip_mm=slip,
-            opened=opened, open_s=open_s, hazard=hazard, leave_s=leave, step=step, noise=noise,
+            opened=opened, open_s=open_s, hazard=hazard, leave_s=leave, read_reward=read_total, step=step,
+            noise=noise,
         )
         return new.pos, new, reward.astype(jnp.float32), emptied, info
