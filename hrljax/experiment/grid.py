@@ -179,11 +179,32 @@ def resolve(spec: ExperimentSpec) -> Grid:
             raise SpecError(f"{path} lists a value twice: {values}")
         checked.append((path, kind, comp, key, normalised, is_axis))
 
-    # 3. the axes (component lists first, then settings, in file order)
+    # condition entries: validated like section settings, applied per cell below
+    cond_values: dict[str, list[tuple[str, str, Any]]] = {}
+    axis_paths = {(kind, comp, key) for _, kind, comp, key, _, is_axis in checked if is_axis}
+    for cond in spec.conditions:
+        vals = []
+        for kind in COMPONENT_KINDS:
+            for key, val in cond.get(kind, {}).items():
+                path = f"condition '{cond['name']}': {kind}.{key}"
+                if kind not in choices:
+                    raise SpecError(f"{path}: the experiment has no [{kind}]")
+                if (kind, None, key) in axis_paths:
+                    raise SpecError(f"{path} is also a grid axis; set it in one place")
+                having = [t for t in choices[kind] if key in registry.lookup(kind, t).schema]
+                if not having:
+                    setting_for(registry.lookup(kind, choices[kind][0]).schema, key, path, f"{kind} '{choices[kind][0]}'")
+                checked_val = registry.lookup(kind, having[0]).schema[key].check(val, f"{kind}.{key}")
+                vals.append((kind, key, checked_val))
+        cond_values[cond["name"]] = vals
+
+    # 3. the axes (component lists first, then conditions, then settings, in file order)
     axes: list[Axis] = []
     for kind in COMPONENT_KINDS:
         if kind in sections and isinstance(sections[kind]["name"], list):
             axes.append(Axis(f"{kind}.name", kind, kind, None, "name", tuple(choices[kind])))
+    if spec.conditions:
+        axes.append(Axis("condition", "condition", "condition", None, "condition", tuple(cond_values)))
     for path, kind, comp, key, vals, is_axis in checked:
         if is_axis:
             axes.append(Axis(path, f"{kind}.{key}", kind, comp, key, tuple(vals)))
@@ -213,13 +234,18 @@ def resolve(spec: ExperimentSpec) -> Grid:
                 if k == kind and comp in (None, chosen[kind]):
                     vals[key] = v
             for a, v in zip(axes, combo):
+                if a.kind == "condition":
+                    for k, key, cv in cond_values[v]:
+                        if k == kind and key in cls.schema:
+                            vals[key] = cv
+            for a, v in zip(axes, combo):
                 if a.kind == kind and a.key != "name" and a.component in (None, chosen[kind]):
                     vals[a.key] = v
             settings[f"{kind}.name"] = chosen[kind]
             settings.update({f"{kind}.{k}": v for k, v in vals.items()})
         label = {}
         for a, v in zip(axes, combo):
-            ok = a.kind in used and (a.key == "name" or a.component in (None, chosen[a.kind]))
+            ok = a.kind == "condition" or (a.kind in used and (a.key == "name" or a.component in (None, chosen[a.kind])))
             if ok or a.column not in label:
                 label[a.column] = v if ok else None
         fingerprint = repr(sorted(settings.items()))

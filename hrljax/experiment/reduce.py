@@ -137,10 +137,12 @@ def per_run_stats(ctx: Context, runs: pd.DataFrame) -> pd.DataFrame:
     group_of = {c["index"]: c["group"] for c in ctx.cells}
     metrics_of = {g["index"]: set(g["metrics"]) for g in ctx.record["groups"]}
     rows = []
+    episodes: dict[int, int] = {}
     for cell_index, block in runs.groupby("cell", sort=True):
         metric_cols = [m for m in ctx.metric_info if m in runs.columns and m in metrics_of[group_of[cell_index]]]
         reps = block["replicate"].to_numpy()
         n_ep = int(block["episode"].max())
+        episodes[int(cell_index)] = n_ep
         run_reps = reps.reshape(-1, n_ep)[:, 0]
         n_runs = len(run_reps)
         last = min(ctx.table.last, n_ep)
@@ -168,7 +170,9 @@ def per_run_stats(ctx: Context, runs: pd.DataFrame) -> pd.DataFrame:
         rows.append(pd.DataFrame(out))
     df = pd.concat(rows, ignore_index=True)
     labels = pd.DataFrame([{"cell": c["index"], **c["label"]} for c in ctx.cells])
-    return df.merge(labels, on="cell", how="left") if len(labels.columns) > 1 else df
+    out = df.merge(labels, on="cell", how="left") if len(labels.columns) > 1 else df
+    out.attrs["episodes"] = episodes
+    return out
 
 
 def stat_column(ctx: Context, stat: str, window: str) -> str:
@@ -244,6 +248,11 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                     col = stat_column(ctx, stat, comp.window)
                     a = prs.loc[(prs["cell"] == ca["index"]) & ~prs["nonfinite"], col] if col in prs else []
                     b = prs.loc[(prs["cell"] == cb["index"]) & ~prs["nonfinite"], col] if col in prs else []
+                    if col == stat and len(a) and len(b):
+                        # episodes to a threshold: a run that never reaches it is censored at
+                        # one episode past the end, so the tests count it as the slowest
+                        censor = float(prs.attrs.get("episodes", {}).get(ca["index"], np.nan)) + 1
+                        a, b = np.nan_to_num(np.asarray(a, float), nan=censor), np.nan_to_num(np.asarray(b, float), nan=censor)
                     ts = stats.two_sample(a, b)
                     better = ctx.better(stat)
                     improvement = (better or 1) * (ts.mean_a - ts.mean_b) / abs(ts.mean_b) * 100 if ts.mean_b else np.nan
@@ -261,6 +270,10 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                         "paper_improvement_pct": paper_imp, "paper_p": pp.get("p", np.nan),
                     })
     return pd.DataFrame(rows)
+
+
+def _pct(x) -> str:
+    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{fmt(x)} %"
 
 
 def _label(v) -> str:
@@ -359,15 +372,19 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
         rows = []
         for _, c in compares.iterrows():
             stat = f"{c['stat']}" + (f" ({c['window']})" if c["window"] else "")
+            paper_ab = "-" if np.isnan(c["paper_a"]) and np.isnan(c["paper_b"]) else \
+                f"{fmt(c['paper_a'])} vs {fmt(c['paper_b'])}"
             rows.append([c["label"] or f"{c['a']} vs {c['b']}", stat,
-                         f"{fmt(c['mean_a'])} vs {fmt(c['mean_b'])}", f"{fmt(c['paper_a'])} vs {fmt(c['paper_b'])}",
-                         f"{fmt(c['improvement_pct'])} %", f"{fmt(c['paper_improvement_pct'])} %",
+                         f"{fmt(c['mean_a'])} vs {fmt(c['mean_b'])}", paper_ab,
+                         _pct(c["improvement_pct"]), _pct(c["paper_improvement_pct"]),
                          fmt(c["welch_p"]), fmt(c["mwu_p"]), fmt(c["paper_p"]), f"{c['n_a']} / {c['n_b']}"])
         parts.append(_md_table(["comparison", "metric", "ours a vs b", "paper a vs b", "ours improvement",
                                 "paper improvement", "Welch p", "Mann-Whitney p", "paper p", "runs"], rows))
-        parts += ["", "Improvement is signed so that positive means a is better than b (lower time, higher "
-                  "reward). Our tests compare per-run means over many simulated runs; the paper's compare "
-                  "episodes of one robot run each, so our p values are far smaller for the same effect size."]
+        parts += ["", "Improvement is signed so that positive means a is better than b (e.g. lower time, "
+                  "higher reward, fewer episodes to a threshold). Tests are two-sided, on per-run values "
+                  "over many simulated runs (a run that never reaches a threshold counts as one episode past "
+                  "the end); the papers test far fewer samples (episodes of one robot run, or a few "
+                  "subjects), so our p values are far smaller for the same effect size."]
     return "\n".join(parts) + "\n"
 
 

@@ -14,6 +14,7 @@ An experiment is a TOML file in ``experiments/`` (see ``experiments/q_lambda_bag
     [[paper]]                    # the paper's numbers, shown beside ours
     [[compare]]                  # significance tests between named cells
     [[figure]]                   # extra per-episode figures (smoothing, shading, bands)
+    [[condition]]                # named bundles of settings: one grid axis, column "condition"
 
 Any setting may be a list: the cartesian product of all lists is the grid. A component's
 ``name`` may be a list too (e.g. two learners on the same seeds). Everything is checked
@@ -36,7 +37,7 @@ from hrljax.core.errors import SpecError, did_you_mean
 from hrljax.core.settings import Setting
 
 COMPONENT_KINDS = ("env", "learner", "advisor", "trial")
-SECTIONS = ("experiment", *COMPONENT_KINDS, "table", "paper", "compare", "figure")
+SECTIONS = ("experiment", *COMPONENT_KINDS, "table", "paper", "compare", "figure", "condition")
 EXPERIMENT_KEYS = {
     "name": "experiment name (defaults to the file name)",
     "title": "one line saying what the experiment reproduces",
@@ -148,6 +149,7 @@ class ExperimentSpec:
     overrides: list[str] = field(default_factory=list)
     raw: dict[str, Any] = field(default_factory=dict)  # the table/paper/compare/figure sections as given
     figures: list[Figure] = field(default_factory=list)
+    conditions: list[dict[str, Any]] = field(default_factory=list)  # {"name": ..., kind: {key: value}}
 
 
 # -- finding experiment files ---------------------------------------------------------
@@ -297,7 +299,33 @@ def load_spec(name_or_path: str | Path | dict, overrides: list[str] | tuple = ()
         overrides=list(overrides),
         raw={k: raw[k] for k in ("table", "paper", "compare", "figure") if k in raw},
         figures=figures,
+        conditions=_conditions(raw.get("condition", [])),
     )
+
+
+def _conditions(v) -> list[dict[str, Any]]:
+    """``[[condition]]``: each a name and, per component kind, a table of scalar settings."""
+    out, names = [], set()
+    for i, c in enumerate(_list_of_tables(v, "condition")):
+        where = f"condition[{i}]"
+        _allowed_keys(c, ("name", *COMPONENT_KINDS), where)
+        name = c.get("name")
+        if not isinstance(name, str) or not name:
+            raise SpecError(f"{where} needs name = \"...\" (its label in the tables)")
+        if name in names:
+            raise SpecError(f"{where}: two conditions are named {name!r}")
+        names.add(name)
+        for kind in COMPONENT_KINDS:
+            body = c.get(kind, {})
+            if not isinstance(body, dict):
+                raise SpecError(f"{where}.{kind} must be a table of settings, e.g. {kind} = {{ alpha = 0.1 }}")
+            for key, val in body.items():
+                if key == "name":
+                    raise SpecError(f"{where}.{kind}.name: a condition sets settings, not components")
+                if isinstance(val, (list, dict)):
+                    raise SpecError(f"{where}.{kind}.{key} must be one value (make a list a grid axis instead)")
+        out.append(c)
+    return out
 
 
 def parse_reporting(raw: dict[str, Any]) -> tuple[TableSpec, list[Claim], list[Compare], list[Figure]]:
