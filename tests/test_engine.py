@@ -145,3 +145,20 @@ def test_large_batches_are_bitwise_invariant():
     assert (small["reward"] > 0).mean() > 0.2
     for k in small:
         np.testing.assert_array_equal(small[k], big[k], err_msg=k)
+
+
+def test_mixed_programs_keep_every_column(tmp_path):
+    """A grid of two learners: the runs dataset read with plain pandas has both metric sets,
+    the one a program lacks is NaN there, and no run is flagged for it."""
+    raw = tiny(learner__name=["q_lambda", "cq_lambda"], experiment__pair_over=["learner", "advisor"])
+    raw["learner"]["cq_lambda"] = {"forced_autonomous": 1}
+    raw["advisor"] = {"name": "linguistic"}
+    out = tmp_path / "mixed"
+    run_experiment(load_spec(raw), RunOptions(out=out, progress=False))
+    df = pd.read_parquet(out / "runs.parquet")
+    assert {"advised", "l_ave", "reward"} <= set(df.columns)
+    assert df.loc[df["learner"] == "q_lambda", "advised"].isna().all()
+    assert df.loc[df["learner"] == "cq_lambda", "advised"].notna().all()
+    summary = pd.read_csv(out / "summary.csv")
+    assert (summary["flagged"] == 0).all() and (summary["runs"] == 8).all()
+    assert not (out / "problems.csv").exists()

@@ -12,11 +12,12 @@ experiments and reuse :func:`episode_bands`.
 from __future__ import annotations
 
 import matplotlib
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
+# Figures are built with matplotlib's object API (no pyplot), so writing them needs no GUI
+# backend and importing this module never changes the backend of a notebook.
 
 MAX_CELLS_IN_LEGEND = 12
 
@@ -41,7 +42,7 @@ def episode_bands(runs: pd.DataFrame, metric: str, smoothing: float | None = Non
 
 
 def cell_colours(cells) -> dict[int, str]:
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    colours = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     return {c["index"]: colours[i % len(colours)] for i, c in enumerate(cells)}
 
 
@@ -68,7 +69,8 @@ def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
     """One ``[[figure]]`` of an experiment (see :class:`hrljax.experiment.spec.Figure`)."""
     cells = ctx.select(fig_spec.where, f"figure '{fig_spec.name}'") if fig_spec.where else ctx.cells
     colour = cell_colours(ctx.cells)
-    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    fig = Figure(figsize=(7.5, 4.2))
+    ax = fig.subplots()
     bands = episode_bands(runs, fig_spec.metric, fig_spec.smoothing, fig_spec.band)
     n_ep = int(runs["episode"].max())
     if fig_spec.shade and fig_spec.shade in runs.columns:
@@ -99,7 +101,6 @@ def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
     ax.patch.set_visible(False)
     fig.tight_layout()
     fig.savefig(ctx.out / f"{fig_spec.name}.png", dpi=120)
-    plt.close(fig)
 
 
 def heatmap(ctx, prs: pd.DataFrame, fig_spec, column: str) -> None:
@@ -113,7 +114,8 @@ def heatmap(ctx, prs: pd.DataFrame, fig_spec, column: str) -> None:
     keep = {c["index"] for c in cells}
     sub = prs[prs["cell"].isin(keep) & ~prs["nonfinite"]]
     facets = [None] if not fig_spec.facet else sorted(sub[fig_spec.facet].dropna().unique(), key=str)
-    fig, axes = plt.subplots(1, len(facets), figsize=(3.6 * len(facets) + 1.2, 3.4), squeeze=False)
+    fig = Figure(figsize=(3.6 * len(facets) + 1.2, 3.4))
+    axes = fig.subplots(1, len(facets), squeeze=False)
     values = sub.groupby([c for c in (fig_spec.facet, fig_spec.y, fig_spec.x) if c])[column].mean()
     vmin, vmax = float(values.min()), float(values.max())
     for ax, facet in zip(axes.flat, facets):
@@ -136,7 +138,6 @@ def heatmap(ctx, prs: pd.DataFrame, fig_spec, column: str) -> None:
     fig.suptitle((fig_spec.title or fig_spec.metric) + f": mean over runs ({ctx.record['replicates']} per cell)",
                  fontsize=10)
     fig.savefig(ctx.out / f"{fig_spec.name}.png", dpi=120, bbox_inches="tight")
-    plt.close(fig)
 
 
 def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
@@ -145,7 +146,8 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
         return
     ncol = min(3, len(metrics))
     nrow = int(np.ceil(len(metrics) / ncol))
-    fig, axes = plt.subplots(nrow, ncol, figsize=(5.2 * ncol, 3.6 * nrow), squeeze=False)
+    fig = Figure(figsize=(5.2 * ncol, 3.6 * nrow))
+    axes = fig.subplots(nrow, ncol, squeeze=False)
     cells = ctx.cells
     colour = cell_colours(cells)
     for ax, m in zip(axes.flat, metrics):
@@ -171,4 +173,3 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
                  "(dashed: the paper's number over the episodes it refers to)", fontsize=10)
     fig.tight_layout(rect=(0, 0.06 if handles else 0, 1, 0.95))
     fig.savefig(path or ctx.out / "curves.png", dpi=110)
-    plt.close(fig)

@@ -129,6 +129,7 @@ class ResultStore:
         self.grid = grid
         self.runs_dir = self.out / RUNS
         self.done_dir = self.out / DONE
+        self.metric_names = [m["name"] for m in metric_records(grid)]
         identity = grid_identity(grid)
         spec_path = self.out / SPEC
         if spec_path.exists():
@@ -199,6 +200,8 @@ class ResultStore:
             bad |= nonfinite
             for i in np.flatnonzero(nonfinite):
                 bad_names[i].append(name)
+        for name in self.metric_names:  # every part has every column: a dataset reader keeps them all
+            cols.setdefault(name, np.full(n * n_ep, np.nan, np.float32))
         digest = hashlib.sha1(np.stack([cell_id, reps.astype(np.int64)]).tobytes()).hexdigest()[:16]
         part = f"part-g{group_index:03d}-{digest}.parquet"
         runs = pa.table({k: (pa.array(list(v)) if v.dtype == object else pa.array(v)) for k, v in cols.items()})

@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -88,9 +89,11 @@ def two_sample(a, b) -> TwoSample:
     if len(a) < 2 or len(b) < 2:
         return TwoSample(float(np.mean(a)) if len(a) else np.nan, float(np.mean(b)) if len(b) else np.nan,
                          len(a), len(b), np.nan, np.nan, np.nan, np.nan)
-    if np.ptp(np.concatenate([a, b])) == 0:
-        t, tp = 0.0, 1.0
-    else:
-        t, tp = stats.ttest_ind(a, b, equal_var=False)
-    u, up = stats.mannwhitneyu(a, b, alternative="two-sided")
+    with warnings.catch_warnings():  # near-identical samples: scipy warns, the p value is still right
+        warnings.simplefilter("ignore", RuntimeWarning)
+        if np.ptp(np.concatenate([a, b])) == 0:
+            t, tp = 0.0, 1.0
+        else:
+            t, tp = stats.ttest_ind(a, b, equal_var=False)
+        u, up = stats.mannwhitneyu(a, b, alternative="two-sided")
     return TwoSample(float(a.mean()), float(b.mean()), len(a), len(b), float(t), float(tp), float(u), float(up))

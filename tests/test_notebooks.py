@@ -1,0 +1,59 @@
+"""The analysis notebooks run end to end on tiny result sets (the same code path as real ones)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import nbformat
+import pytest
+from nbclient import NotebookClient
+
+from hrljax.experiment.runner import RunOptions, run_experiment
+from hrljax.experiment.spec import load_spec
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def tiny_run(name, out, *overrides, seeds=2):
+    run_experiment(load_spec(name, overrides=list(overrides), replicates=seeds), RunOptions(out=out, progress=False))
+
+
+def execute(notebook: str, env: dict) -> nbformat.NotebookNode:
+    nb = nbformat.read(ROOT / "notebooks" / notebook, as_version=4)
+    old = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)
+    try:
+        NotebookClient(nb, timeout=600, kernel_name="python3",
+                       resources={"metadata": {"path": str(ROOT / "notebooks")}}).execute()
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    return nb
+
+
+def images(nb) -> int:
+    return sum(1 for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
+               if "image/png" in o.get("data", {}))
+
+
+@pytest.mark.slow
+def test_cq_lambda_notebook(tmp_path):
+    small = ["trial.episodes=12", "env.max_actions=30", "learner.cq_lambda.forced_autonomous=2"]
+    tiny_run("cq_lambda_vs_q_lambda", tmp_path / "cq", *small, seeds=3)
+    tiny_run("cq_lambda_advisor_sweep", tmp_path / "sweep", "trial.episodes=6", "env.max_actions=20", seeds=1)
+    nb = execute("cq_lambda.ipynb", {"HRLJAX_CQ_RESULTS": str(tmp_path / "cq"),
+                                     "HRLJAX_SWEEP_RESULTS": str(tmp_path / "sweep")})
+    assert images(nb) >= 2
+
+
+@pytest.mark.slow
+def test_mint_notebook(tmp_path):
+    for name in ("mint_kitchen_subgoals", "mint_kitchen_advice", "mint_kitchen_feedback"):
+        tiny_run(name, tmp_path / name, "trial.episodes=6", "trial.n_eval=2")
+    tiny_run("mint_sorting_feedback", tmp_path / "mint_sorting_feedback", "trial.episodes=6", "trial.n_eval=2")
+    nb = execute("mint.ipynb", {"HRLJAX_MINT_RESULTS": str(tmp_path)})
+    assert images(nb) >= 1
