@@ -262,6 +262,7 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                         paper_imp = (better or 1) * (pp["a"] - pp["b"]) / abs(pp["b"]) * 100
                     rows.append({
                         "label": comp.label, "a": _describe(ca["label"]), "b": _describe(cb["label"]),
+                        "within": _describe(key) if key else "",
                         "stat": stat, "window": comp.window if col != stat else "",
                         "mean_a": ts.mean_a, "mean_b": ts.mean_b, "n_a": ts.n_a, "n_b": ts.n_b,
                         "improvement_pct": improvement, "welch_t": ts.welch_t, "welch_p": ts.welch_p,
@@ -374,7 +375,10 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
             stat = f"{c['stat']}" + (f" ({c['window']})" if c["window"] else "")
             paper_ab = "-" if np.isnan(c["paper_a"]) and np.isnan(c["paper_b"]) else \
                 f"{fmt(c['paper_a'])} vs {fmt(c['paper_b'])}"
-            rows.append([c["label"] or f"{c['a']} vs {c['b']}", stat,
+            name = c["label"] or f"{c['a']} vs {c['b']}"
+            if c["label"] and c.get("within"):
+                name += f" [{c['within']}]"
+            rows.append([name, stat,
                          f"{fmt(c['mean_a'])} vs {fmt(c['mean_b'])}", paper_ab,
                          _pct(c["improvement_pct"]), _pct(c["paper_improvement_pct"]),
                          fmt(c["welch_p"]), fmt(c["mwu_p"]), fmt(c["paper_p"]), f"{c['n_a']} / {c['n_b']}"])
