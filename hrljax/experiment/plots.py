@@ -114,8 +114,8 @@ def heatmap(ctx, prs: pd.DataFrame, fig_spec, column: str) -> None:
     keep = {c["index"] for c in cells}
     sub = prs[prs["cell"].isin(keep) & ~prs["nonfinite"]]
     facets = [None] if not fig_spec.facet else sorted(sub[fig_spec.facet].dropna().unique(), key=str)
-    fig = Figure(figsize=(3.6 * len(facets) + 1.2, 3.4))
-    axes = fig.subplots(1, len(facets), squeeze=False)
+    fig = Figure(figsize=(3.6 * len(facets) + 1.2, 3.6), layout="constrained")
+    axes = fig.subplots(1, len(facets), squeeze=False, sharey=True)
     values = sub.groupby([c for c in (fig_spec.facet, fig_spec.y, fig_spec.x) if c])[column].mean()
     vmin, vmax = float(values.min()), float(values.max())
     for ax, facet in zip(axes.flat, facets):
@@ -131,13 +131,16 @@ def heatmap(ctx, prs: pd.DataFrame, fig_spec, column: str) -> None:
                     ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=7,
                             color="white" if v < (vmin + vmax) / 2 else "black")
         ax.set_xlabel(fig_spec.x)
-        ax.set_ylabel(fig_spec.y)
+        if ax is axes.flat[0]:
+            ax.set_ylabel(fig_spec.y)
         if facet is not None:
             ax.set_title(f"{fig_spec.facet} = {facet}", fontsize=9)
     fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.85, label=f"{fig_spec.metric} ({fig_spec.window})")
-    fig.suptitle((fig_spec.title or fig_spec.metric) + f": mean over runs ({ctx.record['replicates']} per cell)",
+    others = len(cells) // max(1, len(values))
+    note = f", averaged over {others} cells of the other axes" if others > 1 else ""
+    fig.suptitle((fig_spec.title or fig_spec.metric) + f": mean over runs ({ctx.record['replicates']} per cell{note})",
                  fontsize=10)
-    fig.savefig(ctx.out / f"{fig_spec.name}.png", dpi=120, bbox_inches="tight")
+    fig.savefig(ctx.out / f"{fig_spec.name}.png", dpi=120)
 
 
 def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
