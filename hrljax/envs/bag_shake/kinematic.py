@@ -133,6 +133,18 @@ def bag_shake_schema() -> Schema:
               doc="interval between scale readings"),
         Float("reward_time_unit_s", 60.0, lo=0.0, lo_open=True, unit="s", source="reading of Eq. 7",
               doc="unit of t_j in Eq. 7 (minutes; see module doc)"),
+        # -- settings of the MJX backend only (hrljax.envs.bag_shake.mjx) --
+        Int("mjx_substeps", 48, lo=2, hi=4096, static=True, source="numerics",
+            doc="physics steps per action, of equal length (mjx backend): 3.3-6.9 ms at the defaults"),
+        Int("mjx_iterations", 2, lo=1, hi=100, static=True, source="numerics",
+            doc="Newton solver iterations per physics step, warm-started (mjx backend)"),
+        Int("mjx_ls_iterations", 4, lo=1, hi=100, static=True, source="numerics",
+            doc="line-search iterations of the Newton solver (mjx backend)"),
+        Float("servo_hz", 10.0, lo=0.0, lo_open=True, hi=40.0, unit="Hz", source="assumption",
+              doc="bandwidth of the gripper's position servo, critically damped (mjx backend); "
+                  "an industrial arm's position loop"),
+        Float("bag_mass_g", 5.0, lo=0.0, lo_open=True, unit="g", source="assumption",
+              doc="mass of the bag's film, spread along its length (mjx backend; a plastic bag)"),
     ))
 
 

@@ -1,0 +1,485 @@
+"""Bag shaking on MuJoCo MJX physics, the knot opened by simulated forces (``backend = "mjx"``).
+
+Same task, contract, spec (19 states, 19 actions), metrics and ``info`` keys as the
+kinematic backend (:mod:`hrljax.envs.bag_shake.kinematic`, whose module docstring
+describes the task and the reading of Eq. 7); what changes is that the gripper, the
+bag's swing, the objects' fall and the table's scale are simulated by MuJoCo MJX
+(model: ``bag_shake.xml``), and the knot model of :mod:`hrljax.envs.bag_shake.knot`
+is driven by the accelerations and constraint forces of that simulation.
+
+The scene (``bag_shake.xml``):
+
+* The gripper: a 1 kg body on three slide joints, driven by a PD position servo with
+  velocity and acceleration feed-forward (``force = kp (q_ref - q) + kv (v_ref - v) +
+  M (a_ref + g z)``; bandwidth ``servo_hz``, critically damped, ``kp`` and ``kv`` written
+  on the model from ``servo_hz``). Its reference is the kinematic backend's own move
+  (:func:`~hrljax.envs.bag_shake.kinematic.move_phases`: trapezoidal velocity profile at
+  ``accel_m_s2`` up to 1000 mm/s, then ``dwell_s``), so both backends command the same
+  robot. Its centre state is ``drop_height_m`` (50 cm) above the table (the papers' "a
+  central point centred 50 cm above a table surface"; the bag is held there by its
+  bottom).
+* The bag: a pendulum of length ``bag_length_m`` hanging from the gripper on two hinges
+  (swing about X and about Y; twist carries no load). Its film has mass ``bag_mass_g``
+  spread along its length (a thin rod); the hinges are damped so that the loaded bag's
+  small swing has damping ratio ``swing_damping``, the kinematic backend's zeta.
+* The objects: ``n_objects`` point masses of ``object_mass_g`` (spheres of 6 mm radius,
+  three slide joints each: they need no rotation), held at the bottom of the bag, on
+  the knot, by one ``connect`` equality each while the knot is closed; released objects
+  fall under gravity and land on the table. The bag is visual only: a released object
+  does not collide with it (it leaves through the opening, downwards).
+* The table: a plane, the scale's platform. Only the five object/table pairs collide.
+
+The knot, from the simulation (knot paper Sec. V, Eqs. 13-17). At every physics step
+the handles' force on the objects still held is ``F = sum_k m_k (a_k - g_vec)``
+(:func:`knot.load_force` of each object's simulated acceleration ``a_k``, MuJoCo's
+``qacc`` of its slide joints; the same force is the ``connect`` constraints' force,
+``qfrc_constraint``, which the tests check). :func:`knot.excess_force` turns it into the
+excess ``E`` of Eqs. 9 and 15-17 (knot axis ``knot_axis_deg`` from Y, friction ``mu``
+and length ``l`` drawn per episode exactly as in the kinematic backend), and the slip
+follows ``ds/dt = c E+ - s / tau``, solved exactly over each physics step for that
+step's ``E`` (:func:`knot.slip_after`). The knot opens, for good, when the slip
+reaches ``l``.
+
+Leaving the open bag. An open bag does not drop everything at once (the objects have to
+find the opening); as in the kinematic backend each object leaves with hazard
+``eject_rate_hz (1 + eject_gain |a| / g)`` per second, ``a`` being the gripper's
+acceleration, here the simulated one, against the episode's sorted Exp(1) thresholds
+(the same :class:`~hrljax.envs.bag_shake.kinematic.EpisodeNoise` as the kinematic
+backend, so a run key gives the same knot on both). An object leaving has its
+``connect`` switched off (``eq_active``) and falls under MJX physics, starting with the
+velocity the bag gave it.
+
+The scale (Eq. 7). The table's vertical force on each released object is its contact
+force, ``qfrc_constraint`` of its vertical slide joint (nothing else constrains a
+released object); the scale is read every ``scale_period_s`` (at the first physics step
+ending at or after ``t_j = j * period``) and reports the mean force since the previous
+reading, as a digital scale averages. An object is registered at the first reading
+whose mean force on it is at least half its weight (a landed object presses with its
+full weight; the impact only adds), and stays registered (the weight of objects resting
+on the table only grows). ``W_j - W_{j-1}`` of Eq. 7 is then ``w`` times the number of
+objects registered at reading ``j``, so the reward is Eq. 7 exactly as the kinematic
+backend reads it (``t_j`` in ``reward_time_unit_s``, minutes), and the episode ends
+when the scale has registered every object (``duration_s`` = that reading's time) or
+after ``max_actions`` actions.
+
+Numerics. Each action is ``mjx_substeps`` physics steps of equal length (``lax.scan``),
+``h = move duration / mjx_substeps`` (3.3 to 6.9 ms at the defaults: a 30 mm move lasts
+0.16 s, a 180 mm one 0.33 s), written on the model's ``opt.timestep`` inside the traced
+step; semi-implicit Euler (joint damping is explicit: ``eulerdamp`` is off, the swing
+damping is far inside its stability bound), Newton solver with ``mjx_iterations`` and
+``mjx_ls_iterations`` (the model has 20 DOFs and at most 35 constraint rows; the
+solver is warm-started from the previous step's acceleration, which is part of the
+state). The env params are dynamic leaves written on the ``mjx.Model`` inside the
+traced function (:meth:`MjxBagShake.physics_model`: object and bag masses, bag length,
+gripper height, swing damping, servo gains, knot orientation), so any of them can be a
+vmapped grid axis. The constraint regularisation MuJoCo derives at compile time
+(``*_invweight0``) stays that of the default masses: it only scales the softness of the
+constraints, whose time constants are set by ``solref``.
+
+Modelling choices beyond the kinematic backend's (each an env setting where it can
+matter): gripper mass 1 kg (any mass much larger than the 55 g load gives the same
+motion: the servo tracks within a fraction of a millimetre), 6 mm spheres for the
+objects (10 g of steel), objects do not collide with each other (their landing on one
+another would not change the scale's reading; ten pairs saved), table contact with
+MuJoCo's default soft contact (an impact from 25 cm is absorbed without a bounce),
+``bag_mass_g`` 5 g (a plastic bag), ``servo_hz`` 10 Hz (an industrial arm's position
+loop; its tracking error at 10 m/s^2 with feed-forward is below 0.5 mm).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from flax import struct
+from jax import lax
+from mujoco import mjx
+
+from hrljax.envs.bag_shake import grid, knot
+from hrljax.envs.bag_shake.kinematic import EpisodeNoise, KinematicBagShake, move_phases
+
+G = knot.G
+XML_PATH = Path(__file__).with_name("bag_shake.xml")
+OBJECT_RING_M = 0.012  # objects sit on the knot: one at its centre, the others on this ring
+OBJECT_RADIUS_M = 0.006
+GRIPPER_MASS_KG = 1.0
+
+
+def _object_offsets(n: int) -> np.ndarray:
+    """Horizontal offsets (m) of the objects on the knot: the centre, then a ring."""
+    off = np.zeros((n, 2))
+    if n > 1:
+        ang = 2.0 * np.pi * np.arange(n - 1) / (n - 1)
+        off[1:, 0] = OBJECT_RING_M * np.cos(ang)
+        off[1:, 1] = OBJECT_RING_M * np.sin(ang)
+    return np.round(off, 9)
+
+
+def load_mj_model(n_objects: int = 5, iterations: int = 2, ls_iterations: int = 4) -> mujoco.MjModel:
+    """The CPU MuJoCo model of ``bag_shake.xml`` with ``n_objects`` objects.
+
+    The shipped file holds the paper's five objects; another count is made from it with
+    ``mujoco.MjSpec`` by copying object 0 (same joints, geom, pair and hold).
+    """
+    spec = mujoco.MjSpec.from_file(str(XML_PATH))
+    if n_objects != 5:
+        for eq in list(spec.equalities):
+            spec.delete(eq)
+        for pair in list(spec.pairs):
+            spec.delete(pair)
+        for k in range(5):
+            spec.delete(spec.body(f"obj{k}"))
+        height = 0.5 - 0.25
+        mat = "steel"
+        for k, (ox, oy) in enumerate(_object_offsets(n_objects)):
+            body = spec.worldbody.add_body(name=f"obj{k}", pos=[ox, oy, height])
+            for ax, name in zip(np.eye(3), "xyz"):
+                body.add_joint(name=f"obj{k}_{name}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=ax)
+            body.add_geom(name=f"obj{k}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[OBJECT_RADIUS_M, 0, 0],
+                          mass=0.01, material=mat, contype=0, conaffinity=0)
+            spec.add_pair(geomname1=f"obj{k}", geomname2="table")
+            spec.add_equality(name=f"hold{k}", type=mujoco.mjtEq.mjEQ_CONNECT, objtype=mujoco.mjtObj.mjOBJ_BODY,
+                              name1=f"obj{k}", name2="bag", data=np.zeros(11))
+    spec.option.iterations = int(iterations)
+    spec.option.ls_iterations = int(ls_iterations)
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_EULERDAMP
+    return spec.compile()
+
+
+@struct.dataclass
+class MjxBagState:
+    pos: jax.Array  # int32 gripper state index (the observation)
+    time_s: jax.Array  # elapsed shaking time
+    qpos: jax.Array  # f32[nq] physics state ...
+    qvel: jax.Array  # f32[nv]
+    qacc_warmstart: jax.Array  # f32[nv] ... and the solver's warm start
+    slip_mm: jax.Array
+    opened: jax.Array  # bool, latched
+    open_s: jax.Array  # time the knot opened (inf: still closed)
+    hazard: jax.Array  # cumulative leaving hazard since the knot opened
+    leave_s: jax.Array  # f32[n] time each object left the bag (inf: still held)
+    impulse: jax.Array  # f32[n] table's vertical impulse on each object since the last reading (N s)
+    reads: jax.Array  # int32 scale readings taken (reading j is due at t_j = j * period)
+    last_read_s: jax.Array  # time of the physics step at which the last reading was taken
+    reg_s: jax.Array  # f32[n] reading at which each object was registered (inf: not yet)
+    scale_g: jax.Array  # last scale reading in grams (mean force / g)
+    step: jax.Array  # int32 actions taken
+    noise: EpisodeNoise
+
+
+class MjxTrace(struct.PyTreeNode):
+    """Per physics step values of one action (only when asked for: tests, renders)."""
+
+    time_s: jax.Array
+    ref_pos: jax.Array  # gripper reference (m, displacement from the centre)
+    grip_pos: jax.Array  # simulated gripper displacement
+    grip_acc: jax.Array
+    knot_pos: jax.Array  # world position of the knot (bottom of the bag)
+    obj_pos: jax.Array  # f32[n, 3] world positions of the objects
+    obj_acc: jax.Array  # f32[n, 3] simulated accelerations
+    hold_force: jax.Array  # f32[n, 3] connect constraint force on each object
+    load: jax.Array  # f32[3] handles' force on the held objects, knot.load_force
+    excess: jax.Array  # knot.excess_force (N)
+    slip_mm: jax.Array
+    table_force: jax.Array  # f32[n] table's vertical force on each object
+
+
+def reference(durations, accels, tau):
+    """Displacement and velocity of the move at times ``tau`` (f32[T]) into it.
+
+    ``durations[4]``, ``accels[4, 3]`` are :func:`move_phases`' constant-acceleration
+    phases; the motion is integrated in closed form phase by phase.
+    """
+    starts, xs, vs = [], [], []
+    t0 = jnp.float32(0.0)
+    x = jnp.zeros(3, jnp.float32)
+    v = jnp.zeros(3, jnp.float32)
+    for i in range(4):
+        starts.append(t0)
+        xs.append(x)
+        vs.append(v)
+        dt = durations[i]
+        x = x + v * dt + 0.5 * accels[i] * dt * dt
+        v = v + accels[i] * dt
+        t0 = t0 + dt
+    starts, xs, vs = jnp.stack(starts), jnp.stack(xs), jnp.stack(vs)
+    total = t0
+    tau = jnp.minimum(tau, total)
+    phase = jnp.clip(jnp.sum(tau[:, None] >= starts[None, :], axis=1) - 1, 0, 3)
+    dt = (tau - starts[phase])[:, None]
+    a = accels[phase]
+    return xs[phase] + vs[phase] * dt + 0.5 * a * dt * dt, vs[phase] + a * dt
+
+
+class MjxBagShake(KinematicBagShake):
+    """The ``bag_shake`` environment on MJX physics (see the module docstring).
+
+    Built by :meth:`KinematicBagShake.build` when ``backend == "mjx"``; not registered
+    on its own (it *is* ``bag_shake``, another backend of it).
+    """
+
+    summary = "knotted bag shaken by a fixed-arm robot, MuJoCo MJX physics"
+
+    def __init__(self, static=None):
+        super().__init__(static)
+        n = int(self.static["n_objects"])
+        self.n_sub = int(self.static["mjx_substeps"])
+        self.mj_model = load_mj_model(n, self.static["mjx_iterations"], self.static["mjx_ls_iterations"])
+        mm = self.mj_model
+        jid = lambda name: mujoco.mj_name2id(mm, mujoco.mjtObj.mjOBJ_JOINT, name)  # noqa: E731
+        bid = lambda name: mujoco.mj_name2id(mm, mujoco.mjtObj.mjOBJ_BODY, name)  # noqa: E731
+        gid = lambda name: mujoco.mj_name2id(mm, mujoco.mjtObj.mjOBJ_GEOM, name)  # noqa: E731
+        self.grip_dof = np.array([mm.jnt_dofadr[jid(f"grip_{a}")] for a in "xyz"])
+        self.swing_dof = np.array([mm.jnt_dofadr[jid(f"swing_{a}")] for a in "xy"])
+        self.obj_dof = np.array([[mm.jnt_dofadr[jid(f"obj{k}_{a}")] for a in "xyz"] for k in range(n)])
+        self.obj_qpos = np.array([[mm.jnt_qposadr[jid(f"obj{k}_{a}")] for a in "xyz"] for k in range(n)])
+        self.grip_qpos = np.array([mm.jnt_qposadr[jid(f"grip_{a}")] for a in "xyz"])
+        self.grip_body, self.bag_body = bid("gripper"), bid("bag")
+        self.obj_body = np.array([bid(f"obj{k}") for k in range(n)])
+        self.bag_geom, self.knot_geom = gid("bag_film"), gid("knot")
+        self.hold_eq = np.array([mujoco.mj_name2id(mm, mujoco.mjtObj.mjOBJ_EQUALITY, f"hold{k}") for k in range(n)])
+        self.offsets = _object_offsets(n).astype(np.float32)
+        self.mx = mjx.put_model(mm, impl="jax")
+        self.data0 = mjx.make_data(self.mx, impl="jax")
+
+    # -- the model for one set of env params ------------------------------------------
+    def model_fields(self, p):
+        """The ``mjx.Model`` fields set by the env params (jnp arrays, traceable).
+
+        Shared by :meth:`physics_model` and the CPU renderer, so both draw the same bag.
+        """
+        mm = self.mj_model
+        n = self.obj_body.shape[0]
+        length = jnp.asarray(p["bag_length_m"], jnp.float32)
+        height = jnp.asarray(p["drop_height_m"], jnp.float32)
+        m_obj = jnp.asarray(p["object_mass_g"], jnp.float32) * 1e-3
+        m_bag = jnp.asarray(p["bag_mass_g"], jnp.float32) * 1e-3
+        off = jnp.asarray(self.offsets)
+
+        body_mass = jnp.asarray(mm.body_mass, jnp.float32)
+        body_mass = body_mass.at[self.obj_body].set(m_obj).at[self.bag_body].set(m_bag)
+        inertia = jnp.asarray(mm.body_inertia, jnp.float32)
+        sphere_i = 0.4 * m_obj * OBJECT_RADIUS_M**2
+        inertia = inertia.at[self.obj_body].set(jnp.full(3, 1.0) * sphere_i)
+        rod_i = m_bag * length * length / 12.0
+        inertia = inertia.at[self.bag_body].set(jnp.stack([rod_i, rod_i, 1e-3 * rod_i + 1e-9]))
+        body_ipos = jnp.asarray(mm.body_ipos, jnp.float32).at[self.bag_body].set(
+            jnp.stack([0.0, 0.0, -0.5 * length]))
+        body_pos = jnp.asarray(mm.body_pos, jnp.float32)
+        body_pos = body_pos.at[self.grip_body].set(jnp.stack([0.0, 0.0, height]))
+        obj_home = jnp.concatenate([off, jnp.broadcast_to(height - length, (n, 1))], axis=1)
+        body_pos = body_pos.at[self.obj_body].set(obj_home)
+
+        # the holds: anchor at each object's centre and at its place on the knot
+        eq_data = jnp.asarray(mm.eq_data, jnp.float32)
+        anchor2 = jnp.concatenate([off, jnp.broadcast_to(-length, (n, 1))], axis=1)
+        eq_data = eq_data.at[self.hold_eq, 0:3].set(0.0).at[self.hold_eq, 3:6].set(anchor2)
+
+        # swing damping: damping ratio zeta of the loaded compound pendulum's small swing
+        m_load = n * m_obj
+        i_pivot = m_bag * length * length / 3.0 + m_load * length * length
+        omega = jnp.sqrt(G * (0.5 * m_bag * length + m_load * length) / i_pivot)
+        damping = jnp.asarray(mm.dof_damping, jnp.float32).at[self.swing_dof].set(
+            2.0 * p["swing_damping"] * i_pivot * omega)
+
+        # the servo: kp = M w^2, kv = 2 M w (critically damped) for the whole moving mass
+        w = 2.0 * jnp.pi * jnp.asarray(p["servo_hz"], jnp.float32)
+        m_servo = GRIPPER_MASS_KG + m_bag + m_load
+        kp, kv = m_servo * w * w, 2.0 * m_servo * w
+        gain = jnp.asarray(mm.actuator_gainprm, jnp.float32).at[:, 0].set(kp)
+        bias = jnp.asarray(mm.actuator_biasprm, jnp.float32).at[:, 1].set(-kp).at[:, 2].set(-kv)
+
+        # visual: the film's length and the knot's direction (rotated from Y towards X)
+        phi = -jnp.deg2rad(jnp.asarray(p["knot_axis_deg"], jnp.float32))
+        geom_quat = jnp.asarray(mm.geom_quat, jnp.float32).at[self.knot_geom].set(
+            jnp.stack([jnp.cos(0.5 * phi), 0.0, 0.0, jnp.sin(0.5 * phi)]))
+        geom_pos = jnp.asarray(mm.geom_pos, jnp.float32)
+        geom_pos = geom_pos.at[self.knot_geom].set(jnp.stack([0.0, 0.0, -length]))
+        geom_pos = geom_pos.at[self.bag_geom].set(jnp.stack([0.0, 0.0, -0.5 * length]))
+        geom_size = jnp.asarray(mm.geom_size, jnp.float32).at[self.bag_geom, 2].set(0.5 * length)
+        return {
+            "body_mass": body_mass, "body_inertia": inertia, "body_ipos": body_ipos, "body_pos": body_pos,
+            "eq_data": eq_data, "dof_damping": damping, "actuator_gainprm": gain, "actuator_biasprm": bias,
+            "geom_quat": geom_quat, "geom_pos": geom_pos, "geom_size": geom_size,
+        }
+
+    def physics_model(self, p, timestep):
+        """The ``mjx.Model`` of these env params with physics step ``timestep`` (traced)."""
+        mx = self.mx.replace(**self.model_fields(p))
+        return mx.replace(opt=mx.opt.replace(timestep=jnp.asarray(timestep, jnp.float32)))
+
+    # -- contract -----------------------------------------------------------------------
+    def reset_with(self, noise: EpisodeNoise):
+        n = self.obj_body.shape[0]
+        nv = self.mj_model.nv
+        state = MjxBagState(
+            pos=jnp.int32(grid.CENTRE),
+            time_s=jnp.float32(0.0),
+            qpos=jnp.zeros(self.mj_model.nq, jnp.float32),
+            qvel=jnp.zeros(nv, jnp.float32),
+            qacc_warmstart=jnp.zeros(nv, jnp.float32),
+            slip_mm=jnp.float32(0.0),
+            opened=jnp.bool_(False),
+            open_s=jnp.float32(jnp.inf),
+            hazard=jnp.float32(0.0),
+            leave_s=jnp.full((n,), jnp.inf, jnp.float32),
+            impulse=jnp.zeros(n, jnp.float32),
+            reads=jnp.int32(0),
+            last_read_s=jnp.float32(0.0),
+            reg_s=jnp.full((n,), jnp.inf, jnp.float32),
+            scale_g=jnp.float32(0.0),
+            step=jnp.int32(0),
+            noise=noise,
+        )
+        return state.pos, state
+
+    def move_reference(self, state, action, p):
+        """The gripper's reference over the action's physics steps.
+
+        Returns ``(pos[N, 3], vel[N, 3], acc[N, 3], h)``: reference displacement from the
+        centre and velocity at the start of each step, the mean reference acceleration
+        over it, and the step length ``h``.
+        """
+        unit = jnp.asarray(grid.UNIT_POS)
+        spacing_m = p["spacing_mm"] * 1e-3
+        start = unit[state.pos] * spacing_m
+        delta = (unit[action] - unit[state.pos]) * spacing_m
+        durations, accels = move_phases(delta, p["speed_mm_s"] * 1e-3, p["accel_m_s2"], p["dwell_s"])
+        total = jnp.sum(durations)
+        h = total / self.n_sub
+        tau = jnp.arange(self.n_sub, dtype=jnp.float32) * h
+        x0, v0 = reference(durations, accels, tau)
+        _, v1 = reference(durations, accels, tau + h)
+        acc = (v1 - v0) / jnp.maximum(h, 1e-9)
+        return start + x0, v0, acc, h
+
+    def step(self, key, state: MjxBagState, action, params):
+        del key  # all randomness of an episode is drawn at reset
+        ref_pos, ref_vel, ref_acc, h = self.move_reference(state, action, params)
+        new, reward = self.simulate(state, ref_pos, ref_vel, ref_acc, h, params)
+        new = new.replace(pos=jnp.asarray(action, jnp.int32), step=state.step + 1)
+        return new.pos, new, reward, *self._outcome(state, new, action)
+
+    def _outcome(self, state, new, action):
+        n = new.reg_s.shape[0]
+        registered = jnp.sum(jnp.isfinite(new.reg_s))
+        emptied = registered == n
+        truncated = (new.step >= self.max_steps) & ~emptied
+        duration = jnp.where(emptied, jnp.max(jnp.where(jnp.isfinite(new.reg_s), new.reg_s, 0.0)), new.time_s)
+        unit = jnp.asarray(grid.UNIT_POS)
+        delta = unit[action] - unit[state.pos]
+        moved = jnp.sum(delta**2) > 0
+        axis = jnp.argmax(jnp.abs(delta))
+        info = {
+            "duration_s": duration,
+            "objects_out": registered.astype(jnp.float32),
+            "success": emptied.astype(jnp.float32),
+            "knot_opened": new.opened.astype(jnp.float32),
+            "moves_x": (moved & (axis == 0)).astype(jnp.float32),
+            "moves_y": (moved & (axis == 1)).astype(jnp.float32),
+            "moves_z": (moved & (axis == 2)).astype(jnp.float32),
+            "truncated": truncated,
+        }
+        return emptied, info
+
+    # -- the physics --------------------------------------------------------------------
+    def simulate(self, state: MjxBagState, ref_pos, ref_vel, ref_acc, h, p, *, trace: bool = False):
+        """Advance the physics along a gripper reference, one physics step per row.
+
+        Returns ``(state, reward)`` (and the :class:`MjxTrace` when ``trace``). Only the
+        physics, knot, objects and scale of ``state`` change; ``pos`` and ``step`` are the
+        caller's.
+        """
+        mx = self.physics_model(p, h)
+        noise = state.noise
+        n = self.obj_body.shape[0]
+        m_obj = p["object_mass_g"] * 1e-3
+        m_bag = p["bag_mass_g"] * 1e-3
+        u, v = knot.knot_frame(p["knot_axis_deg"])
+        alpha = jnp.deg2rad(p["handle_angle_deg"])
+        theta = jnp.deg2rad(p["sector_angle_deg"])
+        tau = p["relax_time_s"]
+        period = p["scale_period_s"]
+        kp = mx.actuator_gainprm[:, 0]
+        kv = -mx.actuator_biasprm[:, 2]
+        g_z = jnp.asarray([0.0, 0.0, G], jnp.float32)
+        grip_dof, obj_dof = jnp.asarray(self.grip_dof), jnp.asarray(self.obj_dof)
+
+        d = self.data0.replace(
+            qpos=state.qpos, qvel=state.qvel, qacc_warmstart=state.qacc_warmstart, time=state.time_s)
+        carry0 = (d, state.time_s, state.slip_mm, state.opened, state.open_s, state.hazard, state.leave_s,
+                  state.impulse, state.reads, state.last_read_s, state.reg_s, state.scale_g, jnp.float32(0.0))
+
+        def substep(carry, ref):
+            d, t, slip, opened, open_s, hazard, leave, impulse, reads, last_read, reg, scale_g, reward = carry
+            qpos0 = d.qpos
+            x_ref, v_ref, a_ref = ref
+            held = jnp.isinf(leave)
+            # the servo (Eq.-free: the robot's position loop), feed-forward through ctrl
+            m_ff = GRIPPER_MASS_KG + m_bag + m_obj * jnp.sum(held)
+            ctrl = x_ref + (kv * v_ref + m_ff * (a_ref + g_z)) / kp
+            d = d.replace(ctrl=ctrl, eq_active=held)
+            d = mjx.step(mx, d)  # d.qacc, d.qfrc_constraint: this step's (start-of-step) values
+            t1 = t + h
+
+            # the knot, from the simulated accelerations of the held objects (Eqs. 13-17)
+            acc = d.qacc[obj_dof]  # f32[n, 3]
+            loads = jax.vmap(knot.load_force, in_axes=(None, 0))(m_obj, acc)
+            load = jnp.sum(jnp.where(held[:, None], loads, 0.0), axis=0)
+            excess = knot.excess_force(load, noise.friction, alpha, theta, p["knot_preload_n"], u, v)
+            excess = jnp.where(jnp.any(held), excess, 0.0)
+            s_inf = p["slip_mobility"] * jnp.maximum(excess, 0.0) * tau
+            slip = jnp.where(opened, slip, knot.slip_after(slip, s_inf, h, tau))
+            opens = (~opened) & (slip >= noise.knot_length_mm)
+
+            # leaving the open bag: hazard over the open part of the step
+            grip_acc = d.qacc[grip_dof]
+            rate = p["eject_rate_hz"] * (1.0 + p["eject_gain"] * jnp.sqrt(jnp.sum(grip_acc**2)) / G)
+            hazard = hazard + jnp.where(opened, rate * h, 0.0)
+            open_s = jnp.where(opens, t1, open_s)
+            opened = opened | opens
+            leaves = held & opened & (noise.thresholds <= hazard)
+            leave = jnp.where(leaves, t1, leave)
+
+            # the scale: the table's vertical force on each released object over this step
+            f_table = jnp.where(held, 0.0, d.qfrc_constraint[obj_dof[:, 2]])
+            impulse = impulse + f_table * h
+            due = jnp.floor(t1 / period + 1e-4).astype(jnp.int32)  # readings due by t1
+            read = due > reads
+            t_read = due.astype(jnp.float32) * period
+            window = jnp.maximum(t1 - last_read, 1e-9)
+            mean_f = impulse / window
+            new_reg = read & jnp.isinf(reg) & ~held & (mean_f >= 0.5 * m_obj * G)
+            reg = jnp.where(new_reg, t_read, reg)
+            reward = reward + jnp.sum(new_reg) * p["reward_time_unit_s"] / jnp.where(read, t_read, 1.0)
+            scale_g = jnp.where(read, jnp.sum(mean_f) / G * 1e3, scale_g)
+            impulse = jnp.where(read, 0.0, impulse)
+            reads = jnp.maximum(reads, due)
+            last_read = jnp.where(read, t1, last_read)
+
+            out = None
+            if trace:
+                xpos = d.xpos  # start-of-step kinematics of the step just taken
+                knot_pos = xpos[self.bag_body] + d.xmat[self.bag_body] @ jnp.stack([0.0, 0.0, -p["bag_length_m"]])
+                out = MjxTrace(
+                    time_s=t, ref_pos=x_ref, grip_pos=qpos0[jnp.asarray(self.grip_qpos)], grip_acc=grip_acc,
+                    knot_pos=knot_pos, obj_pos=xpos[jnp.asarray(self.obj_body)], obj_acc=acc,
+                    hold_force=d.qfrc_constraint[obj_dof], load=load, excess=excess, slip_mm=slip,
+                    table_force=f_table,
+                )
+            carry = (d, t1, slip, opened, open_s, hazard, leave, impulse, reads, last_read, reg, scale_g, reward)
+            return carry, out
+
+        carry, tr = lax.scan(substep, carry0, (ref_pos, ref_vel, ref_acc))
+        d, t, slip, opened, open_s, hazard, leave, impulse, reads, last_read, reg, scale_g, reward = carry
+        new = state.replace(
+            time_s=t, qpos=d.qpos, qvel=d.qvel, qacc_warmstart=d.qacc_warmstart, slip_mm=slip, opened=opened,
+            open_s=open_s, hazard=hazard, leave_s=leave, impulse=impulse, reads=reads, last_read_s=last_read, reg_s=reg,
+            scale_g=scale_g,
+        )
+        if trace:
+            return new, reward.astype(jnp.float32), tr
+        return new, reward.astype(jnp.float32)
