@@ -16,8 +16,10 @@ The scene (``bag_shake.xml``):
   (:func:`~hrljax.envs.bag_shake.kinematic.move_phases`: trapezoidal velocity profile at
   ``accel_m_s2`` up to 1000 mm/s, then ``dwell_s``), so both backends command the same
   robot. Its centre state is ``drop_height_m`` (50 cm) above the table (the papers' "a
-  central point centred 50 cm above a table surface"; the bag is held there by its
-  bottom).
+  central point centred 50 cm above a table surface", and the issue's "gripper 50 cm
+  above the table"; the bag is held there by its bottom), so the objects fall
+  ``drop_height_m - bag_length_m`` (25 cm) where the kinematic backend lets them fall
+  the whole 50 cm.
 * The bag: a pendulum of length ``bag_length_m`` hanging from the gripper on two hinges
   (swing about X and about Y; twist carries no load). Its film has mass ``bag_mass_g``
   spread along its length (a thin rod); the hinges are damped so that the loaded bag's
@@ -27,7 +29,7 @@ The scene (``bag_shake.xml``):
   the knot, by one ``connect`` equality each while the knot is closed; released objects
   fall under gravity and land on the table. The bag is visual only: a released object
   does not collide with it (it leaves through the opening, downwards).
-* The table: a plane, the scale's platform. Only the five object/table pairs collide.
+* The table: a plane, the scale's platform. Only the object/table pairs collide.
 
 The knot, from the simulation (knot paper Sec. V, Eqs. 13-17). At every physics step
 the handles' force on the objects still held is ``F = sum_k m_k (a_k - g_vec)``
@@ -69,7 +71,8 @@ step; semi-implicit Euler (joint damping is explicit: ``eulerdamp`` is off, the 
 damping is far inside its stability bound), Newton solver with ``mjx_iterations`` and
 ``mjx_ls_iterations`` (the model has 20 DOFs and at most 35 constraint rows; the
 solver is warm-started from the previous step's acceleration, which is part of the
-state). The env params are dynamic leaves written on the ``mjx.Model`` inside the
+state); matrix products at full float32 precision (``jax.default_matmul_precision
+("highest")`` around the physics: GPUs would otherwise use TF32). The env params are dynamic leaves written on the ``mjx.Model`` inside the
 traced function (:meth:`MjxBagShake.physics_model`: object and bag masses, bag length,
 gripper height, swing damping, servo gains, knot orientation), so any of them can be a
 vmapped grid axis. The constraint regularisation MuJoCo derives at compile time
@@ -78,12 +81,59 @@ constraints, whose time constants are set by ``solref``.
 
 Modelling choices beyond the kinematic backend's (each an env setting where it can
 matter): gripper mass 1 kg (any mass much larger than the 55 g load gives the same
-motion: the servo tracks within a fraction of a millimetre), 6 mm spheres for the
+motion: the servo tracks within about a millimetre), 6 mm spheres for the
 objects (10 g of steel), objects do not collide with each other (their landing on one
 another would not change the scale's reading; ten pairs saved), table contact with
 MuJoCo's default soft contact (an impact from 25 cm is absorbed without a bounce),
 ``bag_mass_g`` 5 g (a plastic bag), ``servo_hz`` 10 Hz (an industrial arm's position
-loop; its tracking error at 10 m/s^2 with feed-forward is below 0.5 mm).
+loop; its tracking error at 10 m/s^2 with feed-forward is about 1 mm).
+
+Readings of the papers, and what the simulation says about them:
+
+* The knot's frame. ``F`` is split along the knot axis, across it and vertically in the
+  world (robot) frame, as Eqs. 7-17 write it and as the kinematic backend does, not in
+  the frame of the swinging bag: a bag that can only pull would, in its own frame, carry
+  no sideways force at all, and the paper's analysis would not apply.
+* The bag is a rigid pendulum (two hinges), i.e. a taut bag. It cannot go slack, which
+  only matters for downward accelerations beyond g (at the default 10 m/s^2 the holds
+  push with 2 % of the objects' weight, and the knot model ignores a negative load,
+  Eq. 8's ``max[., 0]``).
+* Eq. 6 is reproduced by the simulated forces: the hanging bag's load is the objects'
+  weight to 0.2 %, and with pure Coulomb sliding (no preload, no spring-back) the bag
+  opens iff ``mu < 1 / (2 cos alpha)`` over a mu x alpha sweep (tests). With the
+  default slip model a hanging knot also needs ``c E tau > l`` to open.
+* Shaking along the knot opens it, across it far less, vertically never (pure vertical
+  motion scales pull and normal load together); turning the knot by 90 deg turns the
+  best axis with it (tests).
+* Section V's "accelerate downwards at g - eps and oscillate over Y" does *not* help the
+  simulated bag: a drop at ``a_d`` does remove the normal load (Eq. 8, to 2 % at
+  ``a_d = g``), but the sideways pull of a hanging, swinging bag is made by the same
+  effective gravity ``g - a_d`` (a pendulum's restoring force), so the knot slips less,
+  the closer ``a_d`` is to g (2.4 mm per Y move at rest, 1.0 mm at ``a_d = g``). Even
+  with the simulated sideways pull held fixed, the shared knot model only gains from a
+  lower normal load while both handles stay taut (``dE/dF_z = 1/(2 cos alpha) - mu``);
+  once one handle goes slack its whole tension ``sqrt(F_z^2 + F_side^2)`` counts, and
+  ``E`` falls again as ``F_z -> 0``. The paper's argument holds the objects' sideways
+  acceleration fixed, as if they were rigidly attached to the gripper.
+* The time-scale constants ``slip_mobility``, ``relax_time_s`` and ``swing_damping`` are
+  the kinematic backend's, calibrated on its closed-form swing; they are not retuned
+  here. Under MJX physics the same knot is harder to open (the nonlinear swing's
+  vertical load varies with its sideways pull): with 64 episodes each, random shaking
+  opens 8 % of knots (kinematic 17 %) and sustained Y3/Y-3 shaking 61 % (kinematic
+  100 %); ``slip_mobility`` 100 gives 22 % and 98 %, so the kinematic criteria (at most
+  15 %, at least 90 %) are not met together by ``slip_mobility`` alone
+  (``benchmarks/bag_shake_mjx_runs.py calibration``).
+
+Cross-checks and their limits. :mod:`hrljax.reference.bag_shake_mujoco` re-does this step
+with MuJoCo's C engine in float64 and NumPy bookkeeping; the two agree on every discrete
+event and to a few per cent in slip. They cannot agree to float precision: MuJoCo 4's C
+engine adds the anchors' velocity-product (centripetal) acceleration to the ``connect``
+constraint's reference acceleration and MJX does not, a 1e-3 relative difference in the
+holds' force while the bag swings. Batch invariance holds bit for bit between batches of
+the same size (a run in another place, another chunk); between batch sizes XLA:CPU
+compiles MJX's constraint solver differently and the physics state differs at the 1e-7
+level, so a runner that wants bitwise equality across chunks must pad its last chunk to
+the chunk size.
 """
 
 from __future__ import annotations
@@ -108,7 +158,7 @@ OBJECT_RADIUS_M = 0.006
 GRIPPER_MASS_KG = 1.0
 
 
-def _object_offsets(n: int) -> np.ndarray:
+def object_offsets(n: int) -> np.ndarray:
     """Horizontal offsets (m) of the objects on the knot: the centre, then a ring."""
     off = np.zeros((n, 2))
     if n > 1:
@@ -121,8 +171,11 @@ def _object_offsets(n: int) -> np.ndarray:
 def load_mj_model(n_objects: int = 5, iterations: int = 2, ls_iterations: int = 4) -> mujoco.MjModel:
     """The CPU MuJoCo model of ``bag_shake.xml`` with ``n_objects`` objects.
 
-    The shipped file holds the paper's five objects; another count is made from it with
-    ``mujoco.MjSpec`` by copying object 0 (same joints, geom, pair and hold).
+    The shipped file holds the paper's five objects; for another count ``mujoco.MjSpec``
+    replaces them by ``n_objects`` built the same way (three slide joints, a 6 mm sphere,
+    a pair with the table, a hold on the knot) at :func:`object_offsets`. Solver
+    iterations are written on the model (they are static in MJX) and Euler's implicit
+    joint damping is switched off (see the module docstring).
     """
     spec = mujoco.MjSpec.from_file(str(XML_PATH))
     if n_objects != 5:
@@ -132,17 +185,17 @@ def load_mj_model(n_objects: int = 5, iterations: int = 2, ls_iterations: int = 
             spec.delete(pair)
         for k in range(5):
             spec.delete(spec.body(f"obj{k}"))
-        height = 0.5 - 0.25
-        mat = "steel"
-        for k, (ox, oy) in enumerate(_object_offsets(n_objects)):
+        height = 0.5 - 0.25  # the default knot height; the env rewrites it from its params
+        for k, (ox, oy) in enumerate(object_offsets(n_objects)):
             body = spec.worldbody.add_body(name=f"obj{k}", pos=[ox, oy, height])
             for ax, name in zip(np.eye(3), "xyz"):
                 body.add_joint(name=f"obj{k}_{name}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=ax)
             body.add_geom(name=f"obj{k}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[OBJECT_RADIUS_M, 0, 0],
-                          mass=0.01, material=mat, contype=0, conaffinity=0)
+                          mass=0.01, material="steel", contype=0, conaffinity=0)
             spec.add_pair(geomname1=f"obj{k}", geomname2="table")
-            spec.add_equality(name=f"hold{k}", type=mujoco.mjtEq.mjEQ_CONNECT, objtype=mujoco.mjtObj.mjOBJ_BODY,
-                              name1=f"obj{k}", name2="bag", data=np.zeros(11))
+            eq = spec.add_equality(name=f"hold{k}", type=mujoco.mjtEq.mjEQ_CONNECT,
+                                   objtype=mujoco.mjtObj.mjOBJ_BODY, name1=f"obj{k}", name2="bag")
+            eq.data = np.zeros_like(eq.data)  # anchor at the object's centre, as in the file
     spec.option.iterations = int(iterations)
     spec.option.ls_iterations = int(ls_iterations)
     spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_EULERDAMP
@@ -174,6 +227,7 @@ class MjxTrace(struct.PyTreeNode):
     """Per physics step values of one action (only when asked for: tests, renders)."""
 
     time_s: jax.Array
+    qpos: jax.Array  # f32[nq] at the start of the step (for renders)
     ref_pos: jax.Array  # gripper reference (m, displacement from the centre)
     grip_pos: jax.Array  # simulated gripper displacement
     grip_acc: jax.Array
@@ -241,7 +295,7 @@ class MjxBagShake(KinematicBagShake):
         self.obj_body = np.array([bid(f"obj{k}") for k in range(n)])
         self.bag_geom, self.knot_geom = gid("bag_film"), gid("knot")
         self.hold_eq = np.array([mujoco.mj_name2id(mm, mujoco.mjtObj.mjOBJ_EQUALITY, f"hold{k}") for k in range(n)])
-        self.offsets = _object_offsets(n).astype(np.float32)
+        self.offsets = object_offsets(n).astype(np.float32)
         self.mx = mjx.put_model(mm, impl="jax")
         self.data0 = mjx.make_data(self.mx, impl="jax")
 
@@ -261,6 +315,10 @@ class MjxBagShake(KinematicBagShake):
 
         body_mass = jnp.asarray(mm.body_mass, jnp.float32)
         body_mass = body_mass.at[self.obj_body].set(m_obj).at[self.bag_body].set(m_bag)
+        subtree = [body_mass[b] for b in range(mm.nbody)]
+        for b in range(mm.nbody - 1, 0, -1):  # children come after their parents
+            subtree[mm.body_parentid[b]] = subtree[mm.body_parentid[b]] + subtree[b]
+        subtree_mass = jnp.stack(subtree)
         inertia = jnp.asarray(mm.body_inertia, jnp.float32)
         sphere_i = 0.4 * m_obj * OBJECT_RADIUS_M**2
         inertia = inertia.at[self.obj_body].set(jnp.full(3, 1.0) * sphere_i)
@@ -301,7 +359,7 @@ class MjxBagShake(KinematicBagShake):
         geom_pos = geom_pos.at[self.bag_geom].set(jnp.stack([0.0, 0.0, -0.5 * length]))
         geom_size = jnp.asarray(mm.geom_size, jnp.float32).at[self.bag_geom, 2].set(0.5 * length)
         return {
-            "body_mass": body_mass, "body_inertia": inertia, "body_ipos": body_ipos, "body_pos": body_pos,
+            "body_mass": body_mass, "body_subtreemass": subtree_mass, "body_inertia": inertia, "body_ipos": body_ipos, "body_pos": body_pos,
             "eq_data": eq_data, "dof_damping": damping, "actuator_gainprm": gain, "actuator_biasprm": bias,
             "geom_quat": geom_quat, "geom_pos": geom_pos, "geom_size": geom_size,
         }
@@ -465,7 +523,7 @@ class MjxBagShake(KinematicBagShake):
                 xpos = d.xpos  # start-of-step kinematics of the step just taken
                 knot_pos = xpos[self.bag_body] + d.xmat[self.bag_body] @ jnp.stack([0.0, 0.0, -p["bag_length_m"]])
                 out = MjxTrace(
-                    time_s=t, ref_pos=x_ref, grip_pos=qpos0[jnp.asarray(self.grip_qpos)], grip_acc=grip_acc,
+                    time_s=t, qpos=qpos0, ref_pos=x_ref, grip_pos=qpos0[jnp.asarray(self.grip_qpos)], grip_acc=grip_acc,
                     knot_pos=knot_pos, obj_pos=xpos[jnp.asarray(self.obj_body)], obj_acc=acc,
                     hold_force=d.qfrc_constraint[obj_dof], load=load, excess=excess, slip_mm=slip,
                     table_force=f_table,
@@ -473,7 +531,9 @@ class MjxBagShake(KinematicBagShake):
             carry = (d, t1, slip, opened, open_s, hazard, leave, impulse, reads, last_read, reg, scale_g, reward)
             return carry, out
 
-        carry, tr = lax.scan(substep, carry0, (ref_pos, ref_vel, ref_acc))
+        # full float32 products on every device: no TF32 in the physics (DESIGN.md sharp edges)
+        with jax.default_matmul_precision("highest"):
+            carry, tr = lax.scan(substep, carry0, (ref_pos, ref_vel, ref_acc))
         d, t, slip, opened, open_s, hazard, leave, impulse, reads, last_read, reg, scale_g, reward = carry
         new = state.replace(
             time_s=t, qpos=d.qpos, qvel=d.qvel, qacc_warmstart=d.qacc_warmstart, slip_mm=slip, opened=opened,

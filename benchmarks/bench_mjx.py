@@ -1,0 +1,182 @@
+"""Throughput of the MJX bag-shaking backend at N parallel bags, against CPU MuJoCo.
+
+For each N in ``--runs`` the MJX environment (``bag_shake`` with ``backend = "mjx"``, all
+defaults) runs ``--actions`` random legal actions on N bags at once: one
+``jit(vmap(...))`` program, its compile time measured apart from its run time (the run is
+repeated ``--repeats`` times and the best is kept). Reported: physics steps per second
+(N x actions x mjx_substeps / run time) and agent steps per second (N x actions / run
+time); the env step includes the knot, the hazard and the scale, not only the physics.
+
+The baseline is MuJoCo's C engine on the same machine in the same run:
+``mujoco.rollout`` over all CPU cores (one ``MjData`` per thread) stepping the same
+model with the same servo reference (open loop, Y3/Y-3 shaking, the physics step of a
+48-substep 0.33 s move), physics only, so the comparison flatters the CPU. Its rate does
+not depend on N once N exceeds the cores, so it is measured on ``min(N, --cpu-max-bags)``
+bags and reported as steps per second and as the projected time for all N.
+
+Prints a table and writes ``--out`` (JSON) with the device, the CPU, and the versions.
+On a machine without ``mujoco``/``mujoco-mjx``, install them from wheels first.
+
+    python benchmarks/bench_mjx.py --runs 1,1000,10000,32000 --out bench_mjx_h100.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+from hrljax.envs.bag_shake import grid
+from hrljax.envs.bag_shake.kinematic import KinematicBagShake
+
+
+def cpu_name() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def default_params(env):
+    return {s.name: jnp.asarray(s.to_leaf(s.default)) for s in env.schema if not s.static}
+
+
+def mjx_program(env, n, actions):
+    """``run(keys) -> total reward``: n bags, ``actions`` random legal actions each."""
+    p = default_params(env)
+    legal = jnp.asarray(grid.LEGAL)
+
+    def episode(key):
+        _, st = env.reset(jax.random.fold_in(key, 0), p)
+
+        def body(carry, t):
+            st, ret = carry
+            a = jax.random.categorical(jax.random.fold_in(key, t + 1), jnp.where(legal[st.pos], 0.0, -jnp.inf))
+            _, st, r, _, _ = env.step(None, st, a.astype(jnp.int32), p)
+            return (st, ret + r), None
+
+        (st, ret), _ = jax.lax.scan(body, (st, jnp.float32(0.0)), jnp.arange(actions))
+        return ret + st.slip_mm  # something of every bag's physics, so nothing is pruned
+
+    return jax.jit(lambda keys: jnp.sum(jax.vmap(episode)(keys)))
+
+
+def bench_mjx(env, n, actions, repeats):
+    keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.key(0), i))(jnp.arange(n))
+    fn = mjx_program(env, n, actions)
+    t0 = time.perf_counter()
+    compiled = fn.lower(keys).compile()
+    compile_s = time.perf_counter() - t0
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(compiled(keys))
+        times.append(time.perf_counter() - t0)
+    run_s = min(times)
+    substeps = int(env.static["mjx_substeps"])
+    return {
+        "compile_s": compile_s, "run_s": run_s, "run_s_all": times,
+        "physics_steps_per_s": n * actions * substeps / run_s, "agent_steps_per_s": n * actions / run_s,
+    }
+
+
+def bench_cpu(env, n, actions, threads, max_bags):
+    import copy
+
+    m = copy.deepcopy(env.mj_model)
+    fields = {k: np.asarray(v) for k, v in env.model_fields(default_params(env)).items()}
+    for k, v in fields.items():
+        getattr(m, k)[...] = v
+    substeps = int(env.static["mjx_substeps"])
+    h = 0.33 / substeps  # a 180 mm move's physics step at the defaults
+    m.opt.timestep = h
+    nb = min(n, max_bags)
+    nstep = actions * substeps
+    # the servo's open-loop reference: Y3 <-> Y-3, trapezoid at 10 m/s^2 up to 1 m/s, dwell
+    t = np.arange(nstep) * h
+    tau = np.mod(t, 0.33)
+    sign = np.where(np.mod(t // 0.33, 2) == 0, 1.0, -1.0)
+    s = np.where(tau < 0.1, 5 * tau**2, np.where(tau < 0.18, 0.05 + (tau - 0.1), np.where(tau < 0.28, 0.18 - 5 * (0.28 - tau) ** 2, 0.18)))
+    y = sign * (0.09 - s)
+    kp = m.actuator_gainprm[0, 0]
+    ctrl = np.zeros((1, nstep, m.nu))
+    ctrl[0, :, 1] = y
+    ctrl[0, :, 2] = 1.055 * 9.81 / kp
+    d = mujoco.MjData(m)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.zeros((1, mujoco.mj_stateSize(m, spec)))
+    mujoco.mj_getState(m, d, state0[0], spec)
+    datas = [mujoco.MjData(m) for _ in range(threads)]
+    state_out = np.empty((nb, nstep, state0.shape[1]))
+    rollout.rollout(m, datas, state0, ctrl[:, :10], nstep=10)  # warm the pool
+    t0 = time.perf_counter()
+    rollout.rollout(m, datas, np.repeat(state0, nb, 0), ctrl, nstep=nstep, state=state_out)
+    run_s = time.perf_counter() - t0
+    rate = nb * nstep / run_s
+    return {
+        "bags_measured": nb, "threads": threads, "run_s": run_s, "physics_steps_per_s": rate,
+        "projected_s_for_all": n * actions * substeps / rate,
+        "finite": bool(np.isfinite(state_out[:, -1]).all()),
+    }
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--runs", default="1,1000,10000,32000", help="comma-separated numbers of parallel bags")
+    ap.add_argument("--actions", type=int, default=20, help="agent steps per bag in each measurement")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--cpu-threads", type=int, default=os.cpu_count())
+    ap.add_argument("--cpu-max-bags", type=int, default=2000)
+    ap.add_argument("--out", default="bench_mjx.json")
+    args = ap.parse_args()
+    runs = [int(x) for x in args.runs.split(",")]
+    env = KinematicBagShake.build({"backend": "mjx"})
+    dev = jax.devices()[0]
+    meta = {
+        "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}", "jax_devices": len(jax.devices()),
+        "jax": jax.__version__, "jaxlib": getattr(jax.lib, "__version__", None) or jax.__version__,
+        "mujoco": mujoco.__version__, "cpu": cpu_name(), "cpu_cores": os.cpu_count(),
+        "python": platform.python_version(), "mjx_substeps": int(env.static["mjx_substeps"]),
+        "actions": args.actions, "platform": platform.platform(),
+    }
+    try:
+        from importlib.metadata import version
+
+        meta["mujoco_mjx"] = version("mujoco-mjx")
+    except Exception:  # the module ships inside mujoco on some installs
+        meta["mujoco_mjx"] = None
+    rows = []
+    for n in runs:
+        mj = bench_mjx(env, n, args.actions, args.repeats)
+        cpu = bench_cpu(env, n, args.actions, args.cpu_threads, args.cpu_max_bags)
+        row = {"bags": n, "mjx": mj, "cpu_mujoco": cpu, "speedup_physics": mj["physics_steps_per_s"] / cpu["physics_steps_per_s"]}
+        rows.append(row)
+        print(f"N={n:>6}  MJX compile {mj['compile_s']:6.1f} s  run {mj['run_s']:8.3f} s  "
+              f"physics {mj['physics_steps_per_s']:12.0f}/s  agent {mj['agent_steps_per_s']:10.0f}/s  |  "
+              f"CPU MuJoCo ({cpu['threads']} threads, {cpu['bags_measured']} bags) {cpu['physics_steps_per_s']:12.0f}/s  "
+              f"x{row['speedup_physics']:.2f}", flush=True)
+    print("\n{:>7} {:>10} {:>10} {:>14} {:>12} {:>14} {:>8}".format(
+        "bags", "compile_s", "run_s", "mjx_phys/s", "mjx_agent/s", "cpu_phys/s", "speedup"))
+    for r in rows:
+        print("{:>7} {:>10.1f} {:>10.3f} {:>14.0f} {:>12.0f} {:>14.0f} {:>8.2f}".format(
+            r["bags"], r["mjx"]["compile_s"], r["mjx"]["run_s"], r["mjx"]["physics_steps_per_s"],
+            r["mjx"]["agent_steps_per_s"], r["cpu_mujoco"]["physics_steps_per_s"], r["speedup_physics"]))
+    with open(args.out, "w") as f:
+        json.dump({"meta": meta, "rows": rows}, f, indent=2)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,51 @@
+"""The picture of the MJX scene: a trajectory of given actions, drawn without GL."""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from hrljax.envs.bag_shake import grid
+from hrljax.envs.bag_shake.kinematic import EpisodeNoise, KinematicBagShake
+from hrljax.envs.bag_shake.render import action_index, render_png, simulate_actions
+
+ENV = KinematicBagShake.build({"backend": "mjx"})
+PARAMS = {s.name: jnp.asarray(s.to_leaf(s.default)) for s in ENV.schema if not s.static}
+NOISE = EpisodeNoise(jnp.float32(0.6), jnp.float32(5.0), jnp.asarray([0.1, 0.2, 0.3, 0.4, 0.5], jnp.float32))
+ACTIONS = [action_index(a) for a in "Y3,Y-3,Y3,Y-3,C,Z-2,C".split(",")]
+
+
+def test_action_names():
+    assert action_index("C") == grid.CENTRE
+    assert [grid.NAMES[action_index(n)] for n in ("Y3", "x-2", "Z1")] == ["Y+3", "X-2", "Z+1"]
+    with pytest.raises(ValueError):
+        action_index("W2")
+
+
+@pytest.fixture(scope="module")
+def traced():
+    return simulate_actions(ENV, PARAMS, ACTIONS, noise=NOISE)
+
+
+def test_trajectory_is_the_simulated_scene(traced):
+    trace, states = traced
+    n_steps = len(ACTIONS) * ENV.n_sub
+    assert trace["time_s"].shape == (n_steps,) and trace["qpos"].shape == (n_steps, ENV.mj_model.nq)
+    assert np.all(np.diff(trace["time_s"]) > 0)
+    # the bag keeps its length: the knot hangs bag_length_m from the gripper
+    grip = trace["grip_pos"] + np.array([0.0, 0.0, float(PARAMS["drop_height_m"])])
+    np.testing.assert_allclose(np.linalg.norm(trace["knot_pos"] - grip, axis=1), 0.25, atol=1e-4)
+    # the gripper follows its reference within a few millimetres
+    assert np.abs(trace["grip_pos"] - trace["ref_pos"]).max() < 3e-3
+    # the short knot opens during the Y shaking and the objects end on the table
+    assert bool(states[3].opened)
+    assert np.all(trace["obj_pos"][-1, :, 2] < 0.01)
+
+
+def test_png_without_gl(tmp_path, traced):
+    path = tmp_path / "bag.png"
+    used = render_png(path, ENV, PARAMS, ACTIONS, frames=3, how="matplotlib", traced=traced)
+    assert used == "matplotlib"
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
