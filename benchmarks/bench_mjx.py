@@ -49,6 +49,15 @@ def cpu_name() -> str:
     return platform.processor() or "unknown"
 
 
+def _jaxlib_version():
+    try:
+        import jaxlib
+
+        return jaxlib.__version__
+    except Exception:  # very old or unusual installs
+        return None
+
+
 def default_params(env):
     return {s.name: jnp.asarray(s.to_leaf(s.default)) for s in env.schema if not s.static}
 
@@ -146,7 +155,7 @@ def main():
     dev = jax.devices()[0]
     meta = {
         "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}", "jax_devices": len(jax.devices()),
-        "jax": jax.__version__, "jaxlib": getattr(jax.lib, "__version__", None) or jax.__version__,
+        "jax": jax.__version__, "jaxlib": _jaxlib_version(),
         "mujoco": mujoco.__version__, "cpu": cpu_name(), "cpu_cores": os.cpu_count(),
         "python": platform.python_version(), "mjx_substeps": int(env.static["mjx_substeps"]),
         "actions": args.actions, "platform": platform.platform(),

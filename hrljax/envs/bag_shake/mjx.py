@@ -64,7 +64,8 @@ backend reads it (``t_j`` in ``reward_time_unit_s``, minutes), and the episode e
 when the scale has registered every object (``duration_s`` = that reading's time) or
 after ``max_actions`` actions.
 
-Numerics. Each action is ``mjx_substeps`` physics steps of equal length (``lax.scan``),
+Numerics. Each action is ``mjx_substeps`` physics steps of equal length (``lax.scan``; the
+kinematic backend's ``substeps`` is not used here),
 ``h = move duration / mjx_substeps`` (3.3 to 6.9 ms at the defaults: a 30 mm move lasts
 0.16 s, a 180 mm one 0.33 s), written on the model's ``opt.timestep`` inside the traced
 step; semi-implicit Euler (joint damping is explicit: ``eulerdamp`` is off, the swing
@@ -123,6 +124,8 @@ Readings of the papers, and what the simulation says about them:
   100 %); ``slip_mobility`` 100 gives 22 % and 98 %, so the kinematic criteria (at most
   15 %, at least 90 %) are not met together by ``slip_mobility`` alone
   (``benchmarks/bag_shake_mjx_runs.py calibration``).
+
+Pictures of the scene and of a trajectory: :mod:`hrljax.envs.bag_shake.render`.
 
 Cross-checks and their limits. :mod:`hrljax.reference.bag_shake_mujoco` re-does this step
 with MuJoCo's C engine in float64 and NumPy bookkeeping; the two agree on every discrete
