@@ -67,7 +67,7 @@ def test_mjx_settings_are_checked():
 
 
 def test_reference_refuses_another_object_count():
-    p = {s.name: float(s.default) for s in KinematicBagShake.schema if not s.static}
+    p = {s.name: float(s.default) for s in KinematicBagShake.schema if s.kind == "float"}
     with pytest.raises(ValueError, match="five objects"):
         BagShakeMujocoReference(p, 0.6, 20.0, [0.1, 0.2, 0.3])
 

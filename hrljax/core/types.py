@@ -157,6 +157,12 @@ class Learner(Component):
         """This learner with ``advisor`` attached (learners without one ignore it)."""
         return self
 
+    def greedy(self, lstate, obs, mask):
+        """The action the learned policy takes in ``obs`` (for pictures of learned behaviour)."""
+        from hrljax.core.errors import SpecError
+
+        raise SpecError(f"learner {self.name} cannot report a greedy policy")
+
     def begin_episode(self, key, lstate, ctx: EpisodeContext, hp):
         return lstate
 
@@ -175,6 +181,7 @@ class Trial(Component, abc.ABC):
     def metric_specs(self, env: Env, learner: Learner) -> tuple[MetricSpec, ...]: ...
 
     @abc.abstractmethod
-    def make(self, env: Env, learner: Learner, advisor: Advisor | None):
+    def make(self, env: Env, learner: Learner, advisor: Advisor | None, return_state: bool = False):
         """Return ``trial(key, params) -> dict[str, f32[episodes]]`` (pure, jittable),
-        ``params`` being ``{"env": ..., "learner": ..., "advisor": ..., "trial": ...}``."""
+        ``params`` being ``{"env": ..., "learner": ..., "advisor": ..., "trial": ...}``;
+        with ``return_state`` it returns ``(metrics, final learner state)``."""

@@ -259,6 +259,12 @@ def resolve(spec: ExperimentSpec) -> Grid:
         raise SpecError("[advisor] is given but no learner or trial of this experiment consults an advisor")
 
     # 5. static groups: one compiled program each
+    return Grid(spec, axes, cells, make_groups(cells))
+
+
+def make_groups(cells: list[Cell]) -> list[Group]:
+    """Group cells by their static settings and resolve the derived static settings of
+    each group from the dynamic values its cells take (one compiled program per group)."""
     groups: dict[tuple, Group] = {}
     for cell in cells:
         kinds = [k for k in COMPONENT_KINDS if f"{k}.name" in cell.settings]
@@ -273,7 +279,7 @@ def resolve(spec: ExperimentSpec) -> Grid:
         for kind, cls in g.classes.items():
             dyn = {s.name: [c.settings[f"{kind}.{s.name}"] for c in g.cells] for s in cls.schema if not s.static}
             g.static[kind] = cls.resolve_static(dict(g.static[kind]), dyn)
-    return Grid(spec, axes, cells, list(groups.values()))
+    return list(groups.values())
 
 
 def select_cells(grid: Grid, where: dict[str, Any], what: str) -> list[Cell]:

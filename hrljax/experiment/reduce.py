@@ -119,6 +119,8 @@ def validate_reporting(metric_names: list[str], table: TableSpec, claims: list[C
         for m in c.stats:
             need(m, "compare.metrics", pool)
     for f in figures:
+        if f.kind == "policy":
+            continue
         need(f.metric, f"figure '{f.name}'", pool if f.kind == "heatmap" else metrics)
         if f.shade is not None:
             need(f.shade, f"figure '{f.name}'.shade", metrics)
@@ -422,6 +424,10 @@ def write_summary(out: Path, grid=None) -> str:
     for fig in ctx.figures:
         if fig.kind == "heatmap":
             plots.heatmap(ctx, prs, fig, stat_column(ctx, fig.metric, fig.window))
+        elif fig.kind == "policy":
+            from hrljax.experiment.policy import render_policy
+
+            render_policy(ctx, fig)
         else:
             plots.episode_figure(ctx, runs, fig)
     return text

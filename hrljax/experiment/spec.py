@@ -51,6 +51,7 @@ EXPERIMENT_KEYS = {
     "interpretation": "readings of the paper chosen where it is ambiguous",
 }
 WINDOWS = ("all", "last")
+FIGURE_KINDS = ("episodes", "heatmap", "policy")
 THRESHOLD_OPS = ("above", "at_least", "below", "at_most")
 
 
@@ -120,6 +121,8 @@ class Figure:
     y: str = ""
     facet: str = ""
     window: str = "all"
+    replicate: int = 0
+    steps: int = 12
 
 
 @dataclass
@@ -341,13 +344,13 @@ def parse_reporting(raw: dict[str, Any]) -> tuple[TableSpec, list[Claim], list[C
 def _figure(f: dict, i: int) -> Figure:
     where = f"figure[{i}]"
     _allowed_keys(f, ("name", "metric", "title", "kind", "smoothing", "band", "shade", "where", "ylabel",
-                      "x", "y", "facet", "window"), where)
-    for key in ("name", "metric"):
+                      "x", "y", "facet", "window", "replicate", "steps"), where)
+    kind = f.get("kind", "episodes")
+    if kind not in FIGURE_KINDS:
+        raise SpecError(f"{where}.kind = {kind!r} must be one of {', '.join(FIGURE_KINDS)}")
+    for key in ("name", "metric") if kind != "policy" else ("name",):
         if not isinstance(f.get(key), str):
             raise SpecError(f"{where} needs {key} = \"...\"")
-    kind = f.get("kind", "episodes")
-    if kind not in ("episodes", "heatmap"):
-        raise SpecError(f"{where}.kind = {kind!r} must be 'episodes' or 'heatmap'")
     if kind == "heatmap" and not (isinstance(f.get("x"), str) and isinstance(f.get("y"), str)):
         raise SpecError(f"{where}: a heatmap needs x and y, two grid columns")
     window = f.get("window", "all")
@@ -361,8 +364,9 @@ def _figure(f: dict, i: int) -> Figure:
     band = f.get("band", "ci")
     if band not in ("ci", "sd"):
         raise SpecError(f"{where}.band = {band!r} must be 'ci' or 'sd'")
-    return Figure(f["name"], f["metric"], f.get("title", ""), kind, smoothing, band, f.get("shade"),
-                  f.get("where", {}), f.get("ylabel", ""), f.get("x", ""), f.get("y", ""), f.get("facet", ""), window)
+    return Figure(f["name"], f.get("metric", ""), f.get("title", ""), kind, smoothing, band, f.get("shade"),
+                  f.get("where", {}), f.get("ylabel", ""), f.get("x", ""), f.get("y", ""), f.get("facet", ""), window,
+                  _int(f.get("replicate", 0), f"{where}.replicate", lo=0), _int(f.get("steps", 12), f"{where}.steps", lo=1))
 
 
 def _default_backend() -> str:

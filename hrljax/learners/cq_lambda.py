@@ -366,6 +366,9 @@ class CQLambda(QLambda):
     def act(self, key, cs: CQLambdaState, obs, mask, hp):
         return super().act(key, cs.ql, obs, mask, hp)
 
+    def greedy(self, cs: CQLambdaState, obs, mask):
+        return super().greedy(cs.ql, obs, mask)
+
     def update(self, cs: CQLambdaState, tr, hp) -> CQLambdaState:
         return cs.replace(ql=super().update(cs.ql, tr, hp))
 

@@ -38,7 +38,7 @@ from flax import struct
 from hrljax.core.registry import register
 from hrljax.core.settings import Float, Int, Prob, Schema
 from hrljax.core.types import EnvSpec, Learner, Transition
-from hrljax.learners.tabular import epsilon_greedy, masked_max
+from hrljax.learners.tabular import best_actions, epsilon_greedy, masked_max
 
 TRACE_TOL = 1e-7  # weight below which an evicted trace entry is negligible (float32)
 MAX_AUTO_CAPACITY = 256
@@ -114,6 +114,10 @@ class QLambda(Learner):
 
     def act(self, key, ls: QLambdaState, obs, mask, hp):
         return epsilon_greedy(key, ls.q[obs], mask, ls.epsilon, explore_among="non_best")
+
+    def greedy(self, ls: QLambdaState, obs, mask):
+        """The first of the best legal actions (a deterministic reading of the policy)."""
+        return jnp.argmax(best_actions(ls.q[obs], mask)).astype(jnp.int32)
 
     def update(self, ls: QLambdaState, tr: Transition, hp) -> QLambdaState:
         """One step of Fig. 3; a no-op when ``tr.valid`` is False."""

@@ -63,10 +63,8 @@ def handle_excess(force, mu, alpha, theta, preload, psi):
         side = abs(force @ u) + math.sin(theta) * abs(force @ v)
     else:
         fz, side = 0.0, 0.0
-    if side <= fz * math.tan(alpha):  # both handles taut
-        tension = fz / (2 * math.cos(alpha)) + side / (2 * math.sin(alpha))
-    else:  # one handle carries it
-        tension = math.hypot(fz, side)
+    # the two handles share the load for any sideways pull (knot.py: Eqs. 11-14)
+    tension = fz / (2 * math.cos(alpha)) + side / (2 * math.sin(alpha))
     return tension - mu * (fz + preload)
 
 

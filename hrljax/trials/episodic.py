@@ -45,7 +45,7 @@ class EpisodicTrial(Trial):
     def metric_specs(self, env, learner):
         return BASE_METRICS + tuple(env.metrics) + tuple(learner.metrics)
 
-    def make(self, env, learner, advisor=None):
+    def make(self, env, learner, advisor=None, return_state=False):
         n_episodes = int(self.static["episodes"])
         horizon = env.max_steps
         learner = learner.bind(advisor) if learner.uses_advisor else learner
@@ -101,8 +101,9 @@ class EpisodicTrial(Trial):
             def body(lstate, e):
                 return run_episode(run_key, lstate, e, ep, lp)
 
-            _, metrics = lax.scan(body, lstate, jnp.arange(n_episodes))
-            return {k: v.astype(jnp.float32) for k, v in metrics.items()}
+            lstate, metrics = lax.scan(body, lstate, jnp.arange(n_episodes))
+            metrics = {k: v.astype(jnp.float32) for k, v in metrics.items()}
+            return (metrics, lstate) if return_state else metrics
 
         return trial
 

@@ -92,7 +92,7 @@ class MintTrial(Trial):
         n = int(self.static["n_eval"])
         return n if n > 0 else int(getattr(env, "eval_rollouts", 20))
 
-    def make(self, env, learner, advisor=None):
+    def make(self, env, learner, advisor=None, return_state=False):
         missing = [h for h in LEARNER_HOOKS if not callable(getattr(learner, h, None))]
         if missing:
             raise SpecError(f"trial 'mint' needs a learner with MINT-RL's hooks ({', '.join(missing)} missing): "
@@ -208,7 +208,8 @@ class MintTrial(Trial):
                 ls, astate, metrics = run_episode(run_key, ls, astate, e, ep, lp, ap)
                 return (ls, astate), metrics
 
-            _, metrics = lax.scan(body, (ls, astate), jnp.arange(n_episodes))
-            return {k: v.astype(jnp.float32) for k, v in metrics.items()}
+            (ls, _), metrics = lax.scan(body, (ls, astate), jnp.arange(n_episodes))
+            metrics = {k: v.astype(jnp.float32) for k, v in metrics.items()}
+            return (metrics, ls) if return_state else metrics
 
         return trial

@@ -202,6 +202,13 @@ def move_phases(delta_m, speed, accel, dwell):
     return durations, accels
 
 
+def deliver_reward(read, read_total, ended, p):
+    """What the learner receives this step (``reward_timing``, see module doc): the part of
+    Eq. 7 read now, or 0 until the episode's last step and then all of R_n."""
+    at_end = jnp.where(ended, read_total, 0.0)
+    return jnp.where(p["reward_timing"] == PER_READING, read, at_end)
+
+
 def swing_propagator(omega, zeta, h):
     """Exact one-interval propagator of ``y'' + 2 zeta w y' + w^2 y = 0`` (underdamped)."""
     wd = omega * jnp.sqrt(1.0 - zeta * zeta)
@@ -354,8 +361,7 @@ class KinematicBagShake(Env):
         truncated = (step >= self.max_steps) & ~emptied
         duration = jnp.where(emptied, jnp.max(jnp.where(jnp.isfinite(reg), reg, 0.0)), t)
         read_total = state.read_reward + read
-        at_end = jnp.where(emptied | truncated, read_total, 0.0)
-        reward = jnp.where(p["reward_timing"] == PER_READING, read, at_end)
+        reward = deliver_reward(read, read_total, emptied | truncated, p)
 
         moved = dot3(delta, delta) > 0
         axis = jnp.argmax(jnp.abs(delta))

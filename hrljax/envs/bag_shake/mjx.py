@@ -141,18 +141,25 @@ the chunk size.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-import mujoco
+
+# MuJoCo picks its GL backend at import; EGL renders off-screen where it exists (and the
+# renderer falls back to matplotlib where it does not, see render.py). An explicit
+# MUJOCO_GL from the user wins.
+os.environ.setdefault("MUJOCO_GL", "egl")
+import mujoco  # noqa: E402
 import numpy as np
 from flax import struct
 from jax import lax
 from mujoco import mjx
 
+from hrljax.core.numerics import fsum, norm3
 from hrljax.envs.bag_shake import grid, knot
-from hrljax.envs.bag_shake.kinematic import EpisodeNoise, KinematicBagShake, move_phases
+from hrljax.envs.bag_shake.kinematic import EpisodeNoise, KinematicBagShake, deliver_reward, move_phases
 
 G = knot.G
 XML_PATH = Path(__file__).with_name("bag_shake.xml")
@@ -222,6 +229,7 @@ class MjxBagState:
     last_read_s: jax.Array  # time of the physics step at which the last reading was taken
     reg_s: jax.Array  # f32[n] reading at which each object was registered (inf: not yet)
     scale_g: jax.Array  # last scale reading in grams (mean force / g)
+    read_reward: jax.Array  # Eq. 7 read by the scale so far this episode
     step: jax.Array  # int32 actions taken
     noise: EpisodeNoise
 
@@ -392,6 +400,7 @@ class MjxBagShake(KinematicBagShake):
             last_read_s=jnp.float32(0.0),
             reg_s=jnp.full((n,), jnp.inf, jnp.float32),
             scale_g=jnp.float32(0.0),
+            read_reward=jnp.float32(0.0),
             step=jnp.int32(0),
             noise=noise,
         )
@@ -417,12 +426,21 @@ class MjxBagShake(KinematicBagShake):
         acc = (v1 - v0) / jnp.maximum(h, 1e-9)
         return start + x0, v0, acc, h
 
+    def render_trajectory(self, path, params, actions, key=None, title="") -> str:
+        """PNG of the model and of ``actions`` from a reset (see :mod:`.render`); how it was drawn."""
+        from hrljax.envs.bag_shake.render import render_png
+
+        return render_png(path, self, params, list(actions), key=key, title=title)
+
     def step(self, key, state: MjxBagState, action, params):
         del key  # all randomness of an episode is drawn at reset
         ref_pos, ref_vel, ref_acc, h = self.move_reference(state, action, params)
-        new, reward = self.simulate(state, ref_pos, ref_vel, ref_acc, h, params)
-        new = new.replace(pos=jnp.asarray(action, jnp.int32), step=state.step + 1)
-        return new.pos, new, reward, *self._outcome(state, new, action)
+        new, read = self.simulate(state, ref_pos, ref_vel, ref_acc, h, params)
+        new = new.replace(pos=jnp.asarray(action, jnp.int32), step=state.step + 1,
+                          read_reward=state.read_reward + read)
+        emptied, info = self._outcome(state, new, action)
+        reward = deliver_reward(read, new.read_reward, emptied | info["truncated"], params)
+        return new.pos, new, reward, emptied, info
 
     def _outcome(self, state, new, action):
         n = new.reg_s.shape[0]
@@ -489,7 +507,7 @@ class MjxBagShake(KinematicBagShake):
             # the knot, from the simulated accelerations of the held objects (Eqs. 13-17)
             acc = d.qacc[obj_dof]  # f32[n, 3]
             loads = jax.vmap(knot.load_force, in_axes=(None, 0))(m_obj, acc)
-            load = jnp.sum(jnp.where(held[:, None], loads, 0.0), axis=0)
+            load = fsum(jnp.where(held[:, None], loads, 0.0).T)  # fixed order: see core/numerics.py
             excess = knot.excess_force(load, noise.friction, alpha, theta, p["knot_preload_n"], u, v)
             excess = jnp.where(jnp.any(held), excess, 0.0)
             s_inf = p["slip_mobility"] * jnp.maximum(excess, 0.0) * tau
@@ -498,7 +516,7 @@ class MjxBagShake(KinematicBagShake):
 
             # leaving the open bag: hazard over the open part of the step
             grip_acc = d.qacc[grip_dof]
-            rate = p["eject_rate_hz"] * (1.0 + p["eject_gain"] * jnp.sqrt(jnp.sum(grip_acc**2)) / G)
+            rate = p["eject_rate_hz"] * (1.0 + p["eject_gain"] * norm3(grip_acc) / G)
             hazard = hazard + jnp.where(opened, rate * h, 0.0)
             open_s = jnp.where(opens, t1, open_s)
             opened = opened | opens
@@ -516,7 +534,7 @@ class MjxBagShake(KinematicBagShake):
             new_reg = read & jnp.isinf(reg) & ~held & (mean_f >= 0.5 * m_obj * G)
             reg = jnp.where(new_reg, t_read, reg)
             reward = reward + jnp.sum(new_reg) * p["reward_time_unit_s"] / jnp.where(read, t_read, 1.0)
-            scale_g = jnp.where(read, jnp.sum(mean_f) / G * 1e3, scale_g)
+            scale_g = jnp.where(read, fsum(mean_f) / G * 1e3, scale_g)
             impulse = jnp.where(read, 0.0, impulse)
             reads = jnp.maximum(reads, due)
             last_read = jnp.where(read, t1, last_read)

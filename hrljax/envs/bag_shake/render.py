@@ -110,15 +110,12 @@ def _draw_side(ax, trace, i, params, n_obj):
 
 
 def render_png(path, env, params, actions, noise=None, key=None, frames=6, how="auto", width=320, height=240,
-               traced=None):
+               traced=None, title=""):
     """Write a PNG of the model and of the trajectory of ``actions``; returns how it was drawn.
 
     ``traced`` is :func:`simulate_actions`' result for these actions, if already at hand.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     trace, states = traced if traced is not None else simulate_actions(env, params, actions, noise=noise, key=key)
     steps = len(trace["time_s"])
@@ -132,7 +129,7 @@ def render_png(path, env, params, actions, noise=None, key=None, frames=6, how="
             if how == "mujoco":
                 raise RuntimeError(f"MuJoCo's renderer is not available here: {err}") from err
     n_obj = trace["obj_pos"].shape[1]
-    fig = plt.figure(figsize=(2.2 * frames, 5.2))
+    fig = Figure(figsize=(2.2 * frames, 5.2))
     grid_spec = fig.add_gridspec(2, frames, height_ratios=[1.2, 1.0])
     for j, i in enumerate(picks):
         ax = fig.add_subplot(grid_spec[0, j])
@@ -156,10 +153,10 @@ def render_png(path, env, params, actions, noise=None, key=None, frames=6, how="
     ax.set_xlabel("time (s)")
     ax.legend(fontsize=7, ncol=3, loc="upper right")
     names = ",".join(grid.NAMES[a] for a in actions)
-    fig.suptitle(f"bag_shake, MJX backend; drawn by {used}; actions {names}", fontsize=9)
+    fig.suptitle(f"{title + chr(10) if title else ''}bag_shake, MJX backend; drawn by {used}; actions {names}",
+                 fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return used
 
 
