@@ -4,23 +4,31 @@ XLA may vectorise a reduction over a small axis (``jnp.sum`` of five objects' re
 ``jnp.dot`` of two 3-vectors) differently for different batch sizes, which changes the
 order of the floating-point additions and so the last bit of the result: a run in a
 batch of 4096 then differs from the same run in a batch of 256 (seen on the CPU).
-Written as explicit left-to-right chains of elementwise adds, the order is fixed by the
-program and batch invariance (DESIGN.md property 2) holds bit for bit. Use these for any
-float reduction inside a trial; integer and max/min reductions are exact anyway.
+The helpers here fix the order (a matrix-vector product for sums over an axis, explicit
+chains of adds for 3-vectors), so batch invariance (DESIGN.md property 2) holds bit for
+bit. Use them for any float reduction inside a trial; integer and max/min reductions are
+exact anyway.
 """
 
 from __future__ import annotations
 
 import jax.numpy as jnp
+from jax import lax
 
 
 def fsum(x):
-    """Sum over the last axis, left to right (the axis must have a static, small size)."""
+    """Sum over the last axis in an order that does not depend on the batch.
+
+    Written as a matrix-vector product with a vector of ones (full float32 precision):
+    each row is reduced over the same K elements in the same order however many rows
+    there are, while ``jnp.sum``'s reduction emitter picks its vectorisation by shape
+    (tests/test_engine.py::test_large_batches_are_bitwise_invariant catches the
+    difference). An unrolled chain of adds is order-fixed too but made the whole
+    bag-shaking program 9x slower on the CPU (XLA fused it badly); the product costs
+    nothing. Multiplying by 1.0 is exact, so only the order of the adds matters.
+    """
     x = jnp.asarray(x)
-    total = x[..., 0]
-    for i in range(1, x.shape[-1]):
-        total = total + x[..., i]
-    return total
+    return jnp.dot(x, jnp.ones(x.shape[-1], x.dtype), precision=lax.Precision.HIGHEST)
 
 
 def dot3(a, b):

@@ -241,37 +241,45 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
         cells_a = ctx.select(comp.a, "compare.a")
         cells_b = ctx.select(comp.b, "compare.b")
         chosen = set(comp.a) | set(comp.b)
-        for ca in cells_a:
-            key = {k: v for k, v in ca["label"].items() if k not in chosen and v is not None}
-            for cb in cells_b:
-                if any(cb["label"].get(k) not in (v, None) for k, v in key.items()):
-                    continue
-                for stat in comp.stats:
-                    col = stat_column(ctx, stat, comp.window)
-                    a = prs.loc[(prs["cell"] == ca["index"]) & ~prs["nonfinite"], col] if col in prs else []
-                    b = prs.loc[(prs["cell"] == cb["index"]) & ~prs["nonfinite"], col] if col in prs else []
-                    if col == stat and len(a) and len(b):
-                        # episodes to a threshold: a run that never reaches it is censored at
-                        # one episode past the end, so the tests count it as the slowest
-                        censor = float(prs.attrs.get("episodes", {}).get(ca["index"], np.nan)) + 1
-                        a, b = np.nan_to_num(np.asarray(a, float), nan=censor), np.nan_to_num(np.asarray(b, float), nan=censor)
-                    ts = stats.two_sample(a, b)
-                    better = ctx.better(stat)
-                    improvement = (better or 1) * (ts.mean_a - ts.mean_b) / abs(ts.mean_b) * 100 if ts.mean_b else np.nan
-                    pp = comp.paper.get(stat, {})
-                    paper_imp = np.nan
-                    if "a" in pp and "b" in pp and pp["b"]:
-                        paper_imp = (better or 1) * (pp["a"] - pp["b"]) / abs(pp["b"]) * 100
-                    rows.append({
-                        "label": comp.label, "a": _describe(ca["label"]), "b": _describe(cb["label"]),
-                        "within": _describe(key) if key else "",
-                        "stat": stat, "window": comp.window if col != stat else "",
-                        "mean_a": ts.mean_a, "mean_b": ts.mean_b, "n_a": ts.n_a, "n_b": ts.n_b,
-                        "improvement_pct": improvement, "welch_t": ts.welch_t, "welch_p": ts.welch_p,
-                        "mwu_u": ts.mwu_u, "mwu_p": ts.mwu_p,
-                        "paper_a": pp.get("a", np.nan), "paper_b": pp.get("b", np.nan),
-                        "paper_improvement_pct": paper_imp, "paper_p": pp.get("p", np.nan),
-                    })
+        if comp.pool:  # marginal comparison over the rest of the grid
+            within = f"pooled over {len(cells_a)} and {len(cells_b)} cells"
+            pairs = [([c["index"] for c in cells_a], [c["index"] for c in cells_b], _describe(comp.a),
+                      _describe(comp.b), within)]
+        else:
+            pairs = []
+            for ca in cells_a:
+                key = {k: v for k, v in ca["label"].items() if k not in chosen and v is not None}
+                for cb in cells_b:
+                    if any(cb["label"].get(k) not in (v, None) for k, v in key.items()):
+                        continue
+                    pairs.append(([ca["index"]], [cb["index"]], _describe(ca["label"]), _describe(cb["label"]),
+                                  _describe(key) if key else ""))
+        for ia, ib, name_a, name_b, within in pairs:
+            for stat in comp.stats:
+                col = stat_column(ctx, stat, comp.window)
+                a = prs.loc[prs["cell"].isin(ia) & ~prs["nonfinite"], col] if col in prs else []
+                b = prs.loc[prs["cell"].isin(ib) & ~prs["nonfinite"], col] if col in prs else []
+                if col == stat and len(a) and len(b):
+                    # episodes to a threshold: a run that never reaches it is censored at
+                    # one episode past the end, so the tests count it as the slowest
+                    censor = float(prs.attrs.get("episodes", {}).get(ia[0], np.nan)) + 1
+                    a, b = np.nan_to_num(np.asarray(a, float), nan=censor), np.nan_to_num(np.asarray(b, float), nan=censor)
+                ts = stats.two_sample(a, b)
+                better = ctx.better(stat)
+                improvement = (better or 1) * (ts.mean_a - ts.mean_b) / abs(ts.mean_b) * 100 if ts.mean_b else np.nan
+                pp = comp.paper.get(stat, {})
+                paper_imp = np.nan
+                if "a" in pp and "b" in pp and pp["b"]:
+                    paper_imp = (better or 1) * (pp["a"] - pp["b"]) / abs(pp["b"]) * 100
+                rows.append({
+                    "label": comp.label, "a": name_a, "b": name_b, "within": within,
+                    "stat": stat, "window": comp.window if col != stat else "",
+                    "mean_a": ts.mean_a, "mean_b": ts.mean_b, "n_a": ts.n_a, "n_b": ts.n_b,
+                    "improvement_pct": improvement, "welch_t": ts.welch_t, "welch_p": ts.welch_p,
+                    "mwu_u": ts.mwu_u, "mwu_p": ts.mwu_p,
+                    "paper_a": pp.get("a", np.nan), "paper_b": pp.get("b", np.nan),
+                    "paper_improvement_pct": paper_imp, "paper_p": pp.get("p", np.nan),
+                })
     return pd.DataFrame(rows)
 
 

@@ -95,6 +95,7 @@ class Compare:
     window: str
     paper: dict[str, dict[str, float]] = field(default_factory=dict)
     label: str = ""
+    pool: bool = False  # one test over all runs of the a-cells against all of the b-cells
 
 
 @dataclass
@@ -462,7 +463,7 @@ def _claim(c: dict, i: int) -> Claim:
 
 def _compare(c: dict, i: int) -> Compare:
     where = f"compare[{i}]"
-    _allowed_keys(c, ("a", "b", "metrics", "window", "paper", "label"), where)
+    _allowed_keys(c, ("a", "b", "metrics", "window", "paper", "label", "pool"), where)
     for k in ("a", "b"):
         if not isinstance(c.get(k), dict) or not c[k]:
             raise SpecError(f"{where}.{k} must be a table selecting cells, e.g. {{ learner = \"cq_lambda\" }}")
@@ -475,7 +476,10 @@ def _compare(c: dict, i: int) -> Compare:
     paper = c.get("paper", {})
     if not isinstance(paper, dict):
         raise SpecError(f"{where}.paper must be a table of metric -> {{a, b, p}}")
-    return Compare(c["a"], c["b"], list(stats_), window, paper, c.get("label", ""))
+    pool = c.get("pool", False)
+    if not isinstance(pool, bool):
+        raise SpecError(f"{where}.pool must be true or false")
+    return Compare(c["a"], c["b"], list(stats_), window, paper, c.get("label", ""), pool)
 
 
 def setting_for(schema, key: str, path: str, component: str) -> Setting:
