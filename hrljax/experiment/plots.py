@@ -50,6 +50,15 @@ def cell_label(cell) -> str:
     return ", ".join(f"{k}={v}" for k, v in cell["label"].items() if v is not None) or "ours"
 
 
+def draw_bands(ax, bands: pd.DataFrame, cells, colour: dict[int, str]) -> None:
+    """One line per cell with its band (from :func:`episode_bands`)."""
+    for c in cells:
+        b = bands[bands["cell"] == c["index"]]
+        if b["mean"].notna().any():
+            ax.plot(b["episode"], b["mean"], color=colour[c["index"]], lw=1.5, label=cell_label(c))
+            ax.fill_between(b["episode"], b["lo"], b["hi"], color=colour[c["index"]], alpha=0.2, lw=0)
+
+
 def draw_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: int, cells=None) -> None:
     """The paper's window means of ``metric`` as dashed segments over their windows."""
     shown = None if cells is None else {c["index"] for c in cells}
@@ -82,12 +91,7 @@ def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
                 ax2.bar(share.index, share.values, width=1.0, color=colour[c["index"]], alpha=0.15, lw=0)
         ax2.set_ylim(0, 1)
         ax2.set_ylabel(f"share of runs with {fig_spec.shade} (bars)", fontsize=8)
-    for c in cells:
-        b = bands[bands["cell"] == c["index"]]
-        if b.empty:
-            continue
-        ax.plot(b["episode"], b["mean"], color=colour[c["index"]], lw=1.6, label=cell_label(c))
-        ax.fill_between(b["episode"], b["lo"], b["hi"], color=colour[c["index"]], alpha=0.2, lw=0)
+    draw_bands(ax, bands, cells, colour)
     draw_claims(ax, ctx, fig_spec.metric, colour, n_ep, cells)
     band = "+-1 s.d. over runs" if fig_spec.band == "sd" else "95 % band of the mean"
     smooth = f", exponentially smoothed ({fig_spec.smoothing:g})" if fig_spec.smoothing is not None else ""
@@ -154,13 +158,7 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
     cells = ctx.cells
     colour = cell_colours(cells)
     for ax, m in zip(axes.flat, metrics):
-        bands = episode_bands(runs, m)
-        for c in cells:
-            b = bands[bands["cell"] == c["index"]]
-            if b.empty:
-                continue
-            ax.plot(b["episode"], b["mean"], color=colour[c["index"]], lw=1.5, label=cell_label(c))
-            ax.fill_between(b["episode"], b["lo"], b["hi"], color=colour[c["index"]], alpha=0.2, lw=0)
+        draw_bands(ax, episode_bands(runs, m), cells, colour)
         draw_claims(ax, ctx, m, colour, int(runs["episode"].max()))
         unit = ctx.metric_info.get(m, {}).get("unit")
         ax.set_title(m + (f" ({unit})" if unit else ""), fontsize=10)

@@ -191,15 +191,9 @@ def cell_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
         sub = prs[(prs["cell"] == cell["index"]) & ~prs["nonfinite"]]
         flagged = int(((prs["cell"] == cell["index"]) & prs["nonfinite"]).sum())
         row: dict[str, Any] = {"cell": cell["index"], **cell["label"], "runs": len(sub), "flagged": flagged}
-        for m in ctx.table_metrics():
+        for name in ctx.table_metrics() + [r.name for r in ctx.table.ratios]:
             for window in ("all", "last"):
-                col = f"{m}:{window}"
-                if col in sub:
-                    ci = stats.mean_ci(sub[col])
-                    row[f"{col}:mean"], row[f"{col}:lo"], row[f"{col}:hi"] = ci.mean, ci.lo, ci.hi
-        for r in ctx.table.ratios:
-            for window in ("all", "last"):
-                col = f"{r.name}:{window}"
+                col = f"{name}:{window}"
                 if col in sub:
                     ci = stats.mean_ci(sub[col])
                     row[f"{col}:mean"], row[f"{col}:lo"], row[f"{col}:hi"] = ci.mean, ci.lo, ci.hi

@@ -354,9 +354,7 @@ def _figure(f: dict, i: int) -> Figure:
             raise SpecError(f"{where} needs {key} = \"...\"")
     if kind == "heatmap" and not (isinstance(f.get("x"), str) and isinstance(f.get("y"), str)):
         raise SpecError(f"{where}: a heatmap needs x and y, two grid columns")
-    window = f.get("window", "all")
-    if window not in WINDOWS:
-        raise SpecError(f"{where}.window = {window!r} must be one of {', '.join(WINDOWS)}")
+    window = _window(f, where, "all")
     smoothing = f.get("smoothing")
     if smoothing is not None:
         smoothing = _num(smoothing, f"{where}.smoothing")
@@ -443,6 +441,13 @@ def _table(t: dict) -> TableSpec:
     return TableSpec(metrics, last, thresholds, ratios)
 
 
+def _window(d: dict, where: str, default: str) -> str:
+    window = d.get("window", default)
+    if window not in WINDOWS:
+        raise SpecError(f"{where}.window = {window!r} must be one of {', '.join(WINDOWS)}")
+    return window
+
+
 def _claim(c: dict, i: int) -> Claim:
     where = f"paper[{i}]"
     _allowed_keys(c, ("claim", "value", "metric", "stat", "window", "where", "source", "tolerance"), where)
@@ -451,9 +456,7 @@ def _claim(c: dict, i: int) -> Claim:
     stat = c.get("stat", c.get("metric"))
     if not isinstance(stat, str):
         raise SpecError(f"{where} needs metric = \"...\" (a metric, threshold or ratio name)")
-    window = c.get("window", "all")
-    if window not in WINDOWS:
-        raise SpecError(f"{where}.window = {window!r} must be one of {', '.join(WINDOWS)}")
+    window = _window(c, where, "all")
     where_ = c.get("where", {})
     if not isinstance(where_, dict):
         raise SpecError(f"{where}.where must be a table, e.g. {{ learner = \"q_lambda\" }}")
@@ -470,9 +473,7 @@ def _compare(c: dict, i: int) -> Compare:
     stats_ = c.get("metrics")
     if not isinstance(stats_, list) or not stats_:
         raise SpecError(f"{where}.metrics must be a non-empty list of metric names")
-    window = c.get("window", "last")
-    if window not in WINDOWS:
-        raise SpecError(f"{where}.window = {window!r} must be one of {', '.join(WINDOWS)}")
+    window = _window(c, where, "last")
     paper = c.get("paper", {})
     if not isinstance(paper, dict):
         raise SpecError(f"{where}.paper must be a table of metric -> {{a, b, p}}")
