@@ -141,16 +141,25 @@ the chunk size.
 
 from __future__ import annotations
 
+import ctypes.util
 import os
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 
-# MuJoCo picks its GL backend at import; EGL renders off-screen where it exists (and the
-# renderer falls back to matplotlib where it does not, see render.py). An explicit
-# MUJOCO_GL from the user wins.
-os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+def _choose_gl_backend() -> None:
+    """MuJoCo picks its GL backend at import. EGL renders off-screen where libEGL exists;
+    where it does not (GPU servers without libglvnd), asking for EGL makes ``import mujoco``
+    itself fail, so GL is switched off and render.py falls back to matplotlib. An explicit
+    MUJOCO_GL from the user wins."""
+    if "MUJOCO_GL" not in os.environ:
+        os.environ["MUJOCO_GL"] = "egl" if ctypes.util.find_library("EGL") else "disable"
+
+
+_choose_gl_backend()
 import mujoco  # noqa: E402
 import numpy as np
 from flax import struct

@@ -168,7 +168,6 @@ def main(argv=None):
     ap.add_argument("--knot-length-mm", type=float, default=None, help="override the knot length")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
-    os.environ.setdefault("MUJOCO_GL", "egl")
     import jax
     import jax.numpy as jnp
 
