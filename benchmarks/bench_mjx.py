@@ -176,14 +176,14 @@ def main():
               f"physics {mj['physics_steps_per_s']:12.0f}/s  agent {mj['agent_steps_per_s']:10.0f}/s  |  "
               f"CPU MuJoCo ({cpu['threads']} threads, {cpu['bags_measured']} bags) {cpu['physics_steps_per_s']:12.0f}/s  "
               f"x{row['speedup_physics']:.2f}", flush=True)
+        with open(args.out, "w") as f:  # after every size: a run cut short keeps what it measured
+            json.dump({"meta": meta, "rows": rows}, f, indent=2)
     print("\n{:>7} {:>10} {:>10} {:>14} {:>12} {:>14} {:>8}".format(
         "bags", "compile_s", "run_s", "mjx_phys/s", "mjx_agent/s", "cpu_phys/s", "speedup"))
     for r in rows:
         print("{:>7} {:>10.1f} {:>10.3f} {:>14.0f} {:>12.0f} {:>14.0f} {:>8.2f}".format(
             r["bags"], r["mjx"]["compile_s"], r["mjx"]["run_s"], r["mjx"]["physics_steps_per_s"],
             r["mjx"]["agent_steps_per_s"], r["cpu_mujoco"]["physics_steps_per_s"], r["speedup_physics"]))
-    with open(args.out, "w") as f:
-        json.dump({"meta": meta, "rows": rows}, f, indent=2)
     print(f"wrote {args.out}")
 
 
