@@ -149,7 +149,6 @@ import jax
 import jax.numpy as jnp
 
 
-
 def _choose_gl_backend() -> None:
     """MuJoCo picks its GL backend at import. EGL renders off-screen where libEGL exists;
     where it does not (GPU servers without libglvnd), asking for EGL makes ``import mujoco``
