@@ -8,8 +8,8 @@ export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1 TF_CPP_MIN_LOG_LEVEL=2
 mkdir -p gpu_results
 run() { local limit=$1; shift; echo "== $* (limit ${limit}s)"; timeout "$limit" "$@"; echo "== exit $? after ${SECONDS}s"; }
 {
-run 130 python3 benchmarks/bench_mjx.py --runs 1,1000,10000,32000 --repeats 1 --out "$OUT/bench_mjx.json"
-run 110 python3 -m hrljax.cli run cq_lambda_vs_q_lambda --quiet --set env.backend=mjx --set env.reward_timing=episode_end \
+run 120 python3 benchmarks/bench_mjx.py --runs 1,1000,10000,32000 --repeats 1 --out "$OUT/bench_mjx.json"
+run 95 python3 -m hrljax.cli run cq_lambda_vs_q_lambda --quiet --set env.backend=mjx --set env.reward_timing=episode_end \
     --seeds 1000 --out gpu_results/cq_lambda_vs_q_lambda_mjx
 } > "$OUT/log2.txt" 2>&1
 tar czf "$OUT/gpu_results_mjx.tgz" --exclude='runs.parquet' --exclude='done.parquet' gpu_results
