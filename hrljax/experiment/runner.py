@@ -162,7 +162,7 @@ class Program:
 def compiled_bytes(compiled) -> int | None:
     """Device bytes one call of ``compiled`` needs, or None where the backend cannot say
     (some PJRT plugins do not implement memory analysis; the runner then keeps the wanted
-    chunk size and relies on ``--max-memory``/``--chunk-size``)."""
+    chunk size, which ``--chunk-size`` sets)."""
     try:
         ma = compiled.memory_analysis()
     except (NotImplementedError, RuntimeError, AttributeError):
