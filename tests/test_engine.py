@@ -72,6 +72,17 @@ def test_pair_over_gives_common_random_numbers(tmp_path):
     np.testing.assert_array_equal(a, b)
 
 
+def test_resume_refuses_a_folder_made_with_other_run_keys(tmp_path):
+    """Same cells, other pair_over: the runs' keys differ, so the folder must not be reused."""
+    from hrljax.core.errors import ResultsError
+
+    raw = tiny(learner__alpha=[0.05, 0.1], trial__episodes=1)
+    run(tmp_path, "keys", raw)
+    with pytest.raises(ResultsError, match="different experiment or different settings"):
+        run(tmp_path, "keys", tiny(learner__alpha=[0.05, 0.1], trial__episodes=1, experiment__pair_over=["learner"]))
+    run(tmp_path, "keys", raw)  # the same experiment again resumes (nothing left to do)
+
+
 def test_results_folder_contents(tmp_path):
     out = tmp_path / "res"
     run_experiment(load_spec(tiny()), RunOptions(out=out, progress=False))

@@ -70,11 +70,13 @@ def atomic_write_parquet(path: Path, table: pa.Table) -> None:
 
 
 def grid_identity(grid: Grid) -> str:
-    """What must match for a folder's runs to be reused: the seed and every cell's settings."""
+    """What must match for a folder's runs to be reused: the seed, every cell's settings and
+    its run keys (``key_id`` changes with ``pair_over`` while the settings do not)."""
     from hrljax import __version__
 
     body = json.dumps(
-        {"seed": grid.spec.seed, "version": __version__, "cells": [sorted(c.settings.items()) for c in grid.cells]},
+        {"seed": grid.spec.seed, "version": __version__,
+         "cells": [[sorted(c.settings.items()), c.key_id] for c in grid.cells]},
         default=repr, sort_keys=True,
     )
     return hashlib.sha256(body.encode()).hexdigest()
