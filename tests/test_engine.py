@@ -163,6 +163,7 @@ def test_mixed_programs_keep_every_column(tmp_path):
     the one a program lacks is NaN there, and no run is flagged for it."""
     raw = tiny(learner__name=["q_lambda", "cq_lambda"], experiment__pair_over=["learner", "advisor"])
     raw["learner"]["cq_lambda"] = {"forced_autonomous": 1}
+    raw["table"]["threshold"].append({"name": "first_advice", "metric": "advised", "above": 0.5})
     raw["advisor"] = {"name": "linguistic"}
     out = tmp_path / "mixed"
     run_experiment(load_spec(raw), RunOptions(out=out, progress=False))
@@ -173,3 +174,8 @@ def test_mixed_programs_keep_every_column(tmp_path):
     summary = pd.read_csv(out / "summary.csv")
     assert (summary["flagged"] == 0).all() and (summary["runs"] == 8).all()
     assert not (out / "problems.csv").exists()
+    # a threshold on a metric one program lacks is "not measured" there, not "never reached"
+    by_learner = summary.set_index("learner")
+    assert np.isnan(by_learner.loc["q_lambda", "first_advice:median"])
+    assert np.isnan(by_learner.loc["q_lambda", "first_advice:reached"])
+    assert not np.isnan(by_learner.loc["cq_lambda", "first_advice:reached"])

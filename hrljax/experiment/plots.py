@@ -121,6 +121,7 @@ def heatmap(ctx, prs: pd.DataFrame, fig_spec, column: str) -> None:
     fig = Figure(figsize=(3.6 * len(facets) + 1.2, 3.6), layout="constrained")
     axes = fig.subplots(1, len(facets), squeeze=False, sharey=True)
     values = sub.groupby([c for c in (fig_spec.facet, fig_spec.y, fig_spec.x) if c])[column].mean()
+    values = values.where(np.isfinite(values))  # a mean over runs that never reached a threshold: blank
     vmin, vmax = float(values.min()), float(values.max())
     for ax, facet in zip(axes.flat, facets):
         part = values.loc[facet] if facet is not None else values

@@ -131,7 +131,7 @@ def validate_reporting(metric_names: list[str], table: TableSpec, claims: list[C
 def _first_episode(mat: np.ndarray, op: str, value: float) -> np.ndarray:
     hit = {"above": mat > value, "at_least": mat >= value, "below": mat < value, "at_most": mat <= value}[op]
     first = np.argmax(hit, axis=1).astype(np.float64) + 1
-    return np.where(hit.any(axis=1), first, np.nan)
+    return np.where(hit.any(axis=1), first, np.inf)  # inf: never; NaN stays "not measured"
 
 
 def per_run_stats(ctx: Context, runs: pd.DataFrame) -> pd.DataFrame:
@@ -255,9 +255,9 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                 b = prs.loc[prs["cell"].isin(ib) & ~prs["nonfinite"], col] if col in prs else []
                 if col == stat and len(a) and len(b):
                     # episodes to a threshold: a run that never reaches it is censored at
-                    # one episode past the end, so the tests count it as the slowest
-                    censor = float(prs.attrs.get("episodes", {}).get(ia[0], np.nan)) + 1
-                    a, b = np.nan_to_num(np.asarray(a, float), nan=censor), np.nan_to_num(np.asarray(b, float), nan=censor)
+                    # one episode past the end of its own cell, so the tests count it as the
+                    # slowest of that cell
+                    a, b = (_censored(prs, ids, col) for ids in (ia, ib))
                 ts = stats.two_sample(a, b)
                 better = ctx.better(stat)
                 improvement = (better or 1) * (ts.mean_a - ts.mean_b) / abs(ts.mean_b) * 100 if ts.mean_b else np.nan
@@ -275,6 +275,15 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                     "paper_improvement_pct": paper_imp, "paper_p": pp.get("p", np.nan),
                 })
     return pd.DataFrame(rows)
+
+
+def _censored(prs: pd.DataFrame, cells: list[int], col: str) -> np.ndarray:
+    """Episodes to a threshold of the finite runs of ``cells``, never (inf) replaced by one
+    episode past the end of the run's own cell; runs that did not measure it (NaN) stay NaN."""
+    rows = prs[prs["cell"].isin(cells) & ~prs["nonfinite"]]
+    past_end = rows["cell"].map(prs.attrs.get("episodes", {})).to_numpy(float) + 1
+    x = rows[col].to_numpy(float)
+    return np.where(np.isposinf(x), past_end, x)
 
 
 def _pct(x) -> str:
@@ -333,7 +342,8 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
     if rec.get("paper"):
         parts.append(f"Paper: {rec['paper']}. ")
     parts.append(f"{len(ctx.cells)} cell{'s' if len(ctx.cells) != 1 else ''} x {rec['replicates']} replicates, experiment seed {rec['seed']}. "
-                 f"Means over runs with 95 % bootstrap CIs; 'last {last}' is the mean over each run's "
+                 f"Means over runs with 95 % CIs (percentile bootstrap; normal-theory for cells of more than "
+                 f"{stats.BOOTSTRAP_MAX_N:,} runs); 'last {last}' is the mean over each run's "
                  f"last {last} episodes; episodes-to-threshold columns are median [IQR] (share of runs reaching it).")
     if rec.get("interpretation"):
         parts += ["", "Readings chosen where the paper is ambiguous: " + rec["interpretation"].strip()]
@@ -358,6 +368,9 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
         for name in ratios:
             row.append(fmt_ci(r[f"{name}:last:mean"], r[f"{name}:last:lo"], r[f"{name}:last:hi"]))
         for t in thresholds:
+            if math.isnan(r[f"{t.name}:median"]):  # this cell's program does not measure it
+                row.append("-")
+                continue
             row.append(f"{fmt(r[f'{t.name}:median'])} [{fmt(r[f'{t.name}:q25'])}, {fmt(r[f'{t.name}:q75'])}] "
                        f"({r[f'{t.name}:reached'] * 100:.0f} %)")
         rows.append(row)
@@ -389,7 +402,8 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
         parts.append(_md_table(["comparison", "metric", "ours a vs b", "paper a vs b", "ours improvement",
                                 "paper improvement", "Welch p", "Mann-Whitney p", "paper p", "runs"], rows))
         parts += ["", "Improvement is signed so that positive means a is better than b (e.g. lower time, "
-                  "higher reward, fewer episodes to a threshold). Tests are two-sided, on per-run values "
+                  "higher reward, fewer episodes to a threshold); for a metric with no better direction "
+                  "(e.g. the share of advised episodes) it is the plain change of a against b. Tests are two-sided, on per-run values "
                   "over many simulated runs (a run that never reaches a threshold counts as one episode past "
                   "the end); the papers test far fewer samples (episodes of one robot run, or a few "
                   "subjects), so our p values are far smaller for the same effect size."]

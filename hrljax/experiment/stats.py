@@ -3,9 +3,10 @@
 * :func:`mean_ci`: mean over runs with a 95 % percentile-bootstrap confidence interval
   (2000 resamples, seeded, so a table is reproducible); above ``BOOTSTRAP_MAX_N`` runs
   the bootstrap distribution of a mean is normal to within its own resampling noise and
-  the normal-theory interval is used instead (the table says which).
+  the normal-theory interval is used instead (the table's caption says so).
 * :func:`median_iqr`: median and quartiles of "episodes to a threshold", where a run
-  that never reaches it counts as +inf (so the median is "never" when most runs never do).
+  that never reaches it is +inf (so the median is "never" when half the runs or more never
+  do) and NaN means "not measured" (left out).
 * :func:`two_sample`: Welch's t test and the Mann-Whitney U test between two sets of
   per-run values, as the papers test (two-sided).
 """
@@ -60,14 +61,22 @@ class MedianIQR:
     n: int
 
 
+def _quantile(sorted_x: np.ndarray, q: float) -> float:
+    """numpy's default (linear) quantile, except that a point between a finite value and
+    +inf is +inf (numpy would give NaN or a meaningless finite number there)."""
+    pos = q * (len(sorted_x) - 1)
+    lo, hi = sorted_x[int(np.floor(pos))], sorted_x[int(np.ceil(pos))]
+    return float(hi) if np.isinf(hi) else float(lo + (pos - np.floor(pos)) * (hi - lo))
+
+
 def median_iqr(values) -> MedianIQR:
     x = np.asarray(values, np.float64)
-    x = np.where(np.isnan(x), np.inf, x)
+    x = np.sort(x[~np.isnan(x)])
     n = len(x)
     if n == 0:
         return MedianIQR(np.nan, np.nan, np.nan, np.nan, 0)
-    q25, med, q75 = np.quantile(x, [0.25, 0.5, 0.75], method="lower")
-    return MedianIQR(float(med), float(q25), float(q75), float(np.isfinite(x).mean()), n)
+    q25, med, q75 = (_quantile(x, q) for q in (0.25, 0.5, 0.75))
+    return MedianIQR(med, q25, q75, float(np.isfinite(x).mean()), n)
 
 
 @dataclass

@@ -1,0 +1,73 @@
+"""The statistics of the convergence tables against direct scipy/numpy computations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import stats as sps
+
+from hrljax.experiment import stats
+from hrljax.experiment.reduce import _censored, _first_episode
+
+
+def test_median_iqr_interpolates_like_numpy_on_finite_values():
+    rng = np.random.default_rng(0)
+    for n in (2, 5, 16, 101):
+        x = rng.integers(1, 60, n).astype(float)
+        mi = stats.median_iqr(x)
+        np.testing.assert_allclose([mi.q25, mi.median, mi.q75], np.quantile(x, [0.25, 0.5, 0.75]))
+        assert mi.reached == 1.0 and mi.n == n
+    assert stats.median_iqr([10.0, 20.0]).median == 15.0
+
+
+def test_median_iqr_never_and_not_measured():
+    mi = stats.median_iqr([3.0, 5.0, np.inf, np.inf, np.nan])
+    assert mi.n == 4  # NaN: not measured, left out
+    assert mi.reached == 0.5
+    assert mi.q25 == pytest.approx(4.5) and np.isposinf(mi.median) and np.isposinf(mi.q75)
+    assert stats.median_iqr([3.0, 5.0, 7.0, np.inf]).median == 6.0  # under half never: finite
+    empty = stats.median_iqr([np.nan, np.nan])
+    assert empty.n == 0 and np.isnan(empty.median) and np.isnan(empty.reached)
+
+
+def test_first_episode_is_one_based_and_inf_when_never():
+    mat = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    np.testing.assert_array_equal(_first_episode(mat, "above", 0.5), [3.0, 1.0, np.inf])
+    np.testing.assert_array_equal(_first_episode(mat, "at_most", 0.0), [1.0, 2.0, 1.0])
+
+
+def test_censoring_uses_each_runs_own_cell_length():
+    """Cell 0 ran 10 episodes and never got there; cell 1 ran 100 and got there at 50: the
+    censored value of cell 0's runs is 11, whichever side of the comparison it is on."""
+    prs = pd.DataFrame({"cell": [0, 0, 1, 1], "t": [np.inf, np.inf, 50.0, np.nan],
+                        "nonfinite": [False] * 4})
+    prs.attrs["episodes"] = {0: 10, 1: 100}
+    np.testing.assert_array_equal(_censored(prs, [0], "t"), [11.0, 11.0])
+    np.testing.assert_array_equal(_censored(prs, [1], "t"), [50.0, np.nan])
+    np.testing.assert_array_equal(_censored(prs, [0, 1], "t"), [11.0, 11.0, 50.0, np.nan])
+
+
+def test_two_sample_matches_scipy():
+    rng = np.random.default_rng(1)
+    a, b = rng.normal(1.0, 1.0, 40), rng.normal(1.5, 2.0, 55)
+    ts = stats.two_sample(np.append(a, np.nan), b)  # a non-finite value is left out
+    t, tp = sps.ttest_ind(a, b, equal_var=False)
+    u, up = sps.mannwhitneyu(a, b, alternative="two-sided")
+    assert (ts.n_a, ts.n_b) == (40, 55)
+    assert ts.welch_t == pytest.approx(t) and ts.welch_p == pytest.approx(tp)
+    assert ts.mwu_u == pytest.approx(u) and ts.mwu_p == pytest.approx(up)
+
+
+def test_mean_ci_covers_and_switches_to_normal_for_large_cells():
+    rng = np.random.default_rng(2)
+    x = rng.exponential(2.0, 300)
+    ci = stats.mean_ci(x)
+    assert ci.method == "bootstrap" and ci.lo < x.mean() < ci.hi
+    half = 1.96 * x.std(ddof=1) / np.sqrt(len(x))
+    assert ci.hi - ci.lo == pytest.approx(2 * half, rel=0.15)  # bootstrap ~ normal theory here
+    big = rng.exponential(2.0, stats.BOOTSTRAP_MAX_N + 1)
+    ci_big = stats.mean_ci(big)
+    half_big = sps.norm.ppf(0.975) * big.std(ddof=1) / np.sqrt(len(big))
+    assert ci_big.method == "normal"
+    assert (ci_big.lo, ci_big.hi) == pytest.approx((big.mean() - half_big, big.mean() + half_big))
