@@ -201,6 +201,21 @@ def test_without_advice_mint_is_q_learning_draw_for_draw():
         np.testing.assert_array_equal(np.asarray(mg[0]), np.asarray(qg[0]))
 
 
+def test_evaluation_with_and_without_the_stored_advice():
+    """beta = 0 and A prefers action 0 while Q prefers action 1: the shared evaluation
+    policy follows A, the Q-only one (trial eval_policy = "q") follows Q, draw for draw."""
+    ls = mint_state(MINT, [0.0, 2.0, 1.0], [1.0, 0.0, 0.0], 0.0, 4, HP_MINT)
+    mask = jnp.ones(A, bool)
+    ks = sample_keys(7, 256)
+    shared = jax.vmap(lambda k: MINT.greedy_act(k, ls, jnp.int32(1), mask, HP_MINT))(ks)[0]
+    q_only = jax.vmap(lambda k: MINT.greedy_act(k, ls, jnp.int32(1), mask, HP_MINT, use_advice=False))(ks)[0]
+    np.testing.assert_array_equal(np.asarray(shared), 0)
+    np.testing.assert_array_equal(np.asarray(q_only), 1)
+    half = ls.replace(beta=jnp.float32(0.5))  # A is followed with probability 1 - beta
+    mixed = np.asarray(jax.vmap(lambda k: MINT.greedy_act(k, half, jnp.int32(1), mask, HP_MINT))(ks)[0])
+    assert set(np.unique(mixed)) == {0, 1} and 0.35 < (mixed == 0).mean() < 0.65
+
+
 # -- Alg. 1 lines 9-23: arbitration ------------------------------------------------------
 RESOLVE_CASES = [
     # (Q row, beta, a_pi, a_h, p_accept)

@@ -133,15 +133,18 @@ class Mint(Learner):
         action = jnp.where(follow, a_adv, a_rl)
         return action, best_actions(q_row, mask)[action]
 
-    def greedy_act(self, key, ls: MintState, obs, mask, hp):
-        """The robot's own policy without exploration (evaluation): Alg. 4 with epsilon = 0."""
+    def greedy_act(self, key, ls: MintState, obs, mask, hp, use_advice: bool = True):
+        """The robot's policy without exploration (evaluation): Alg. 4 with epsilon = 0, so the
+        advice the robot has stored in A is followed with probability 1 - beta (the paper's
+        "policy learned up to that point", Sec. 4.1.1, read as the whole Alg. 4 policy).
+        ``use_advice=False`` is Q alone, the same draws without A (trial ``eval_policy="q"``)."""
         q_row = ls.rl.q[obs]
         n = q_row.shape[0]
         u = jax.random.uniform(key, (act_uniforms(n),))
         follow, a_best = self._follow_advice(u[1 + n], ls, obs, mask)
         a_adv = draws.pick(u[3 + n:], best_actions(q_row, a_best))
         a_rl = draws.pick(u[1:1 + n], best_actions(q_row, mask))  # as Q-learning's greedy_act
-        action = jnp.where(follow, a_adv, a_rl)
+        action = jnp.where(follow & use_advice, a_adv, a_rl)
         return action, best_actions(q_row, mask)[action]
 
     # -- Alg. 1 lines 9-23: what to execute -----------------------------------------

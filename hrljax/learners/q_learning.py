@@ -18,7 +18,9 @@ Readings and choices:
   ``update`` makes the increment; in the ``mint`` trial, which acts in s, learns from the
   step and only then acts in s', this is exactly Alg. 1. (The ``episodic`` trial chooses
   the next action before learning from the step, SARSA-style; that differs from Alg. 1
-  only after a step that leaves the state unchanged, where epsilon is one visit early.)
+  only after a step that leaves the state unchanged: there the next action sees the count
+  and the Q row before this step's update, so epsilon is one visit late and Q one update
+  behind.)
   An update with ``valid = False`` changes nothing, the count included.
 * ``max_a' Q(s', a')`` runs over the actions available in s' (``next_mask``): an
   unavailable action keeps its initial 0 and would otherwise lift every state whose real
@@ -94,8 +96,9 @@ class QLearning(Learner):
         u = jax.random.uniform(key, (act_uniforms(mask.shape[0]),))
         return draws.epsilon_greedy(u, ls.q[obs], mask, visit_epsilon(ls.visits[obs]))
 
-    def greedy_act(self, key, ls: QLearningState, obs, mask, hp):
-        """The greedy policy (evaluation): a best available action, ties uniformly."""
+    def greedy_act(self, key, ls: QLearningState, obs, mask, hp, use_advice: bool = True):
+        """The greedy policy (evaluation): a best available action, ties uniformly
+        (``use_advice`` is accepted for the MINT trial's sake: there is no advice here)."""
         u = jax.random.uniform(key, (act_uniforms(mask.shape[0]),))  # the same draw as ``act``
         best = best_actions(ls.q[obs], mask)
         return draws.pick(u[1:1 + mask.shape[0]], best), jnp.bool_(True)

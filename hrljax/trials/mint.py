@@ -22,8 +22,13 @@ One step (Alg. 1 lines 5-32), in this order:
 
 After the episode the learner's ``end_episode`` runs Alg. 5 (beta), then the evaluation:
 each rollout resets the environment and follows ``learner.greedy_act`` (the robot's own
-policy without exploration, no human input, no learning) for at most the horizon. The
+policy without exploration, no new human input, no learning) for at most the horizon. The
 evaluated policy is the one after Alg. 5, i.e. the robot as it starts the next episode.
+Which policy that is, is the setting ``eval_policy``: ``"shared"`` (default) is Alg. 4 with
+epsilon = 0, so advice the robot stored in its advice table A (Alg. 3) is followed with
+probability 1 - beta, as it would be in the next episode (the paper evaluates "the policy
+learned up to that point", Sec. 4.1.1, without saying whether A is part of it); ``"q"`` is
+the greedy policy of Q alone, which asks how much the robot has learned by itself.
 
 The horizon (``env.max_steps``) counts steps of Alg. 1's loop, so a step spent on a
 rejection counts (the environment's own action counter does not see it; the episode
@@ -52,7 +57,7 @@ from jax import lax
 from hrljax.core import keys
 from hrljax.core.errors import SpecError
 from hrljax.core.registry import register
-from hrljax.core.settings import Int, Schema
+from hrljax.core.settings import Choice, Int, Schema
 from hrljax.core.teacher import NO_ADVICE, REJECT, AfterAction, BeforeAction, is_teachable
 from hrljax.core.tree import tree_where
 from hrljax.core.types import EpisodeContext, MetricSpec, Transition, Trial
@@ -82,6 +87,8 @@ class MintTrial(Trial):
         Int("n_eval", 0, lo=0, hi=100_000, static=True, source="MINT-RL Sec. 4.1.1 / 4.2.2",
             doc="evaluation rollouts after each episode; 0: the environment's paper value "
                 "(20 kitchen, 50 sorting)"),
+        Choice("eval_policy", "shared", ("shared", "q"), static=True, source="reading of MINT-RL Sec. 4.1.1",
+               doc="evaluated policy: Alg. 4 with the stored advice A (shared) or Q alone (q)"),
     ))
     summary = "MINT-RL protocol: interactive episodes, greedy evaluation after each (Alg. 1)"
 
@@ -108,6 +115,7 @@ class MintTrial(Trial):
         else:
             silent = None
         n_episodes, n_eval, horizon = int(self.static["episodes"]), self.eval_count(env), env.max_steps
+        use_advice = self.static["eval_policy"] == "shared"
         env_metrics = tuple(env.metrics)
 
         def run_episode(run_key, ls, astate, e, ep, lp, ap):
@@ -181,7 +189,7 @@ class MintTrial(Trial):
                 def step(carry, t):
                     es, obs, active, ret, success = carry
                     mask = env.action_mask(es, ep)
-                    a, _ = learner.greedy_act(keys.step_key(pol_key, t), ls, obs, mask, lp)
+                    a, _ = learner.greedy_act(keys.step_key(pol_key, t), ls, obs, mask, lp, use_advice=use_advice)
                     nobs, nes, r, terminal, info = env.step(keys.step_key(env_key, t), es, a, ep)
                     ret = ret + jnp.where(active, r, 0.0)
                     success = jnp.where(active, info["success"], success)

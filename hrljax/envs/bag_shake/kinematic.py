@@ -99,8 +99,10 @@ def bag_shake_schema() -> Schema:
         Float("speed_mm_s", 1000.0, lo=0.0, lo_open=True, unit="mm/s", source=src_cq,
               doc="cruise speed of the gripper"),
         Float("accel_m_s2", 10.0, lo=0.0, lo_open=True, unit="m/s^2", source="assumption",
-              doc="acceleration of the trapezoidal profile; about g, the largest "
-                  "downward acceleration Sec. V considers useful"),
+              doc="acceleration of the trapezoidal profile; about g (Sec. V bounds a useful "
+                  "downward acceleration by g - eps: at 10 > g a load moved downwards floats for "
+                  "the acceleration phase, which only matters for Z moves, and those never open "
+                  "the knot)"),
         Float("dwell_s", 0.05, lo=0.0, unit="s", source="assumption",
               doc="controller settling time after each move"),
         Float("bag_length_m", 0.25, lo=0.0, lo_open=True, unit="m", source="assumption",

@@ -13,8 +13,11 @@ open iff ``F > mu m g``, i.e. the bag stays closed iff ``mu >= 1 / (2 cos alpha)
 
 Dynamic case (Eqs. 7-17). While the objects accelerate with ``a`` (z up), the handles
 must supply ``F = m (a - g_vec)`` (Eqs. 13-14, ``F_L + F_R + m g = m a``). Write ``F_z``
-for its vertical part, the load pressing the handles together (Eq. 8's ``max[., 0]``: an
-object accelerated downwards at g or faster detaches and loads nothing), ``F_u`` for its
+for its vertical part, the load pressing the handles together, ``max[m (g + a_z), 0]``
+(an object accelerated downwards at g or faster detaches and loads nothing). That is
+Eq. 15's sign, ``m g + m a_z``; Eq. 8 prints ``max[m a_z - m g, 0]``, which would make a
+hanging bag load nothing, so we read it as a sign slip (Sec. V's own "a_z increased to
+-g" also follows Eq. 15). ``F_u`` for its
 part along the knot and ``F_v`` across it. Solved for two taut handles at +-alpha in the
 (u, z) plane, the more loaded handle carries
 
@@ -28,7 +31,13 @@ any sideways load: the handles are wide stripes whose admissible forces span a s
 slack-handle variant, ``T = |F|`` beyond ``F_u' > F_z tan alpha``, was tried and
 rejected: it makes a downward acceleration *close* a sideways-pulled knot, against
 Section V, while this one agrees with both Eq. 6 and Section V for every load.)
-The holding force is friction against the normal
+Where this departs from the paper's text: Eq. 15's left-hand side is the *horizontal*
+force of one handle, ``sqrt(F_x^2 + F_y^2)``, and a sideways load enters it with
+weight 1/2; read literally, Eq. 15 in the static case opens the knot iff
+``tan(alpha) / 2 > mu``, which contradicts Eq. 6. ``T`` above is the whole handle
+tension instead, the quantity Eq. 6 compares (so the static case is Eq. 6 exactly), and a
+sideways load enters with weight ``1 / (2 sin alpha)`` (1.46 at the default alpha of 20 deg), as
+the handle geometry gives it. The holding force is friction against the normal
 load, ``mu (F_z + N0)`` (Eq. 15's right-hand side), where ``N0`` is a preload of the tied
 knot (an assumption: a tied knot clamps a little even with nothing hanging in it;
 ``N0 = 0`` recovers Eqs. 6 and 15 exactly). The knot slides when the excess
