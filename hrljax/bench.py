@@ -65,7 +65,7 @@ def numpy_baseline(spec, runs: int) -> dict | None:
 
 def run_bench(experiment: str, runs: list[int], numpy_runs: int = 2, episodes: int | None = None,
               overrides: list[str] = (), out: Path | None = None) -> list[dict]:
-    overrides = list(overrides) + ([f"trial.episodes={episodes}"] if episodes else [])
+    overrides = list(overrides) + ([f"trial.episodes={episodes}"] if episodes is not None else [])
     spec = load_spec(experiment, overrides=overrides, replicates=1)
     env_rec = environment_record()
     base = numpy_baseline(spec, numpy_runs) if numpy_runs > 0 else None

@@ -164,7 +164,7 @@ def cmd_bench(args) -> int:
     for part in args.runs.split(","):
         try:
             runs.append(int(float(part)))
-        except ValueError:
+        except (ValueError, OverflowError):  # "x", "inf", "1e400"
             raise SpecError(f"--runs {args.runs!r}: expected comma-separated numbers, e.g. 1,1000") from None
     if any(r < 1 for r in runs):
         raise SpecError(f"--runs {args.runs!r}: every count must be >= 1")

@@ -23,6 +23,8 @@ BAD = [
     (["--set", "env.n_objects=2.5"], ["env.n_objects", "whole number"]),
     (["--chunk-size", "0"], ["--chunk-size", ">= 1"]),
     (["--max-memory", "lots"], ["--max-memory", "8GB"]),
+    (["--max-memory", "inf"], ["--max-memory", "positive, finite"]),
+    (["--set", 'experiment.pair_over=["env.reward_timng"]'], ["experiment.pair_over", "did you mean 'env.reward_timing'"]),
 ]
 
 
@@ -54,6 +56,25 @@ def test_bad_experiment_file(tmp_path, capsys):
     f.write_text("[env\nname=1")
     assert main(["run", str(f)]) == 2
     assert "not valid TOML" in capsys.readouterr().err
+
+
+BAD_REPORTING = [
+    ('[[table.ratio]]\nname = "r"\nnum = 5\nden = "steps"\n', "table.ratio[0].num must be a metric name"),
+    ('[[compare]]\na = { learner = "q_lambda" }\nb = { learner = "q_lambda" }\nmetrics = [1]\n',
+     "compare[0].metrics must be a non-empty list"),
+    ('[[compare]]\na = { learner = "q_lambda" }\nb = { learner = "q_lambda" }\nmetrics = ["reward"]\n'
+     'paper = { reward = 3 }\n', "compare[0].paper.reward must be a table with a, b and/or p"),
+]
+
+
+@pytest.mark.parametrize("extra,expected", BAD_REPORTING, ids=["ratio", "compare-metrics", "compare-paper"])
+def test_bad_reporting_is_caught_before_running(extra, expected, tmp_path, capsys):
+    f = tmp_path / "bad.toml"
+    f.write_text('[env]\nname = "bag_shake"\n[learner]\nname = "q_lambda"\n[trial]\nname = "episodic"\n' + extra)
+    assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert expected in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()
 
 
 def test_setting_for_a_learner_not_chosen(tmp_path, capsys):

@@ -57,6 +57,21 @@ def test_grid_axes_static_and_dynamic(tmp_path):
     assert grid.columns == ["env.max_actions", "learner.alpha"]
 
 
+def test_conditions_that_would_vanish_or_be_overridden_are_refused():
+    from hrljax.core.errors import SpecError
+
+    raw = tiny()
+    raw["condition"] = [{"name": "a", "learner": {"alpha": 0.2}}, {"name": "b", "learner": {"alpha": 0.2}}]
+    with pytest.raises(SpecError, match="conditions 'a' and 'b' run the very same settings"):
+        resolve(load_spec(raw))
+    raw = tiny(learner__name="cq_lambda")
+    raw["learner"]["cq_lambda"] = {"window": [3, 7]}  # a component-scoped grid axis
+    raw["advisor"] = {"name": "linguistic"}
+    raw["condition"] = [{"name": "w9", "learner": {"window": 9}}]
+    with pytest.raises(SpecError, match="learner.window is also a grid axis"):
+        resolve(load_spec(raw))
+
+
 def test_pair_over_gives_common_random_numbers(tmp_path):
     """Cells differing only in a paired setting share run keys; others do not."""
     paired = resolve(load_spec(tiny(learner__alpha=[0.05, 0.1], experiment__pair_over=["learner"])))
@@ -81,6 +96,17 @@ def test_resume_refuses_a_folder_made_with_other_run_keys(tmp_path):
     with pytest.raises(ResultsError, match="different experiment or different settings"):
         run(tmp_path, "keys", tiny(learner__alpha=[0.05, 0.1], trial__episodes=1, experiment__pair_over=["learner"]))
     run(tmp_path, "keys", raw)  # the same experiment again resumes (nothing left to do)
+
+
+def test_a_selection_that_matches_nothing_is_named_not_dropped(tmp_path):
+    raw = tiny(learner__alpha=[0.05, 0.1], trial__episodes=2)
+    raw["paper"].append({"claim": "a mistyped cell", "metric": "reward", "window": "all", "value": 1.0,
+                         "where": {"learner.alpha": 0.07}})
+    out = tmp_path / "unmatched"
+    run_experiment(load_spec(raw), RunOptions(out=out, progress=False))
+    text = (out / "summary.md").read_text()
+    assert "## Left out" in text and "paper 'a mistyped cell' (learner.alpha=0.07)" in text
+    assert "mean time" in pd.read_csv(out / "paper_vs_ours.csv")["claim"].tolist()  # the others stay
 
 
 def test_results_folder_contents(tmp_path):

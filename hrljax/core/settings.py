@@ -20,7 +20,7 @@ and the code selects with ``jnp.where``/``lax.switch``.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -174,12 +174,6 @@ class Schema:
 
     def defaults(self) -> dict[str, Any]:
         return {s.name: s.default for s in self.settings}
-
-    def static_part(self, values: Mapping[str, Any]) -> dict[str, Any]:
-        return {s.name: values[s.name] for s in self.settings if s.static}
-
-    def dynamic_leaves(self, values: Mapping[str, Any]) -> dict[str, np.ndarray]:
-        return {s.name: s.to_leaf(values[s.name]) for s in self.settings if not s.static}
 
 
 def merge_schemas(*schemas: Schema) -> Schema:

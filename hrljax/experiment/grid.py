@@ -189,7 +189,7 @@ def resolve(spec: ExperimentSpec) -> Grid:
                 path = f"condition '{cond['name']}': {kind}.{key}"
                 if kind not in choices:
                     raise SpecError(f"{path}: the experiment has no [{kind}]")
-                if (kind, None, key) in axis_paths:
+                if any(k == kind and ky == key for k, _, ky in axis_paths):  # [kind] or [kind.component]
                     raise SpecError(f"{path} is also a grid axis; set it in one place")
                 having = [t for t in choices[kind] if key in registry.lookup(kind, t).schema]
                 if not having:
@@ -250,16 +250,31 @@ def resolve(spec: ExperimentSpec) -> Grid:
                 label[a.column] = v if ok else None
         fingerprint = repr(sorted(settings.items()))
         if fingerprint in seen:
+            kept = cells[seen[fingerprint]].label
+            if "condition" in label and label["condition"] != kept.get("condition"):
+                raise SpecError(f"conditions '{kept['condition']}' and '{label['condition']}' run the very same settings "
+                                f"({_describe_settings(settings)}): what tells them apart does not apply "
+                                "here, so one of them would vanish from the tables")
             continue
         seen[fingerprint] = len(cells)
         key_settings = {k: v for k, v in settings.items()
                         if not any(k == p or k.startswith(p + ".") for p in spec.pair_over)}
         cells.append(Cell(len(cells), settings, label, keys.cell_hash(settings), keys.cell_hash(key_settings)))
+    all_keys = {k for c in cells for k in c.settings}
+    for p in spec.pair_over:
+        if not any(k == p or k.startswith(p + ".") for k in all_keys):
+            names = all_keys | {k.split(".")[0] for k in all_keys}
+            raise SpecError(f"experiment.pair_over: {p!r} is not a setting of this experiment{did_you_mean(p, names)}")
     if "advisor" in sections and not any_advisor_used:
         raise SpecError("[advisor] is given but no learner or trial of this experiment consults an advisor")
 
     # 5. static groups: one compiled program each
     return Grid(spec, axes, cells, make_groups(cells))
+
+
+def _describe_settings(settings: dict[str, Any]) -> str:
+    names = [k for k in settings if k.endswith(".name")]
+    return ", ".join(f"{k[:-5]}={settings[k]}" for k in names)
 
 
 def make_groups(cells: list[Cell]) -> list[Group]:
@@ -280,20 +295,3 @@ def make_groups(cells: list[Cell]) -> list[Group]:
             dyn = {s.name: [c.settings[f"{kind}.{s.name}"] for c in g.cells] for s in cls.schema if not s.static}
             g.static[kind] = cls.resolve_static(dict(g.static[kind]), dyn)
     return list(groups.values())
-
-
-def select_cells(grid: Grid, where: dict[str, Any], what: str) -> list[Cell]:
-    """The cells whose label (or settings) match every ``column = value`` in ``where``."""
-    known = set(grid.columns) | {k for c in grid.cells for k in c.settings}
-    known |= {k[: -len(".name")] for k in known if k.endswith(".name")}
-    for col in where:
-        if col not in known:
-            raise SpecError(f"{what}: '{col}' is not a grid column or setting{did_you_mean(col, known)}; "
-                            f"grid columns: {', '.join(grid.columns) or 'none'}")
-
-    def value(c: Cell, col: str):
-        if col in c.label:
-            return c.label[col]
-        return c.settings.get(col, c.settings.get(f"{col}.name"))
-
-    return [c for c in grid.cells if all(value(c, col) == val for col, val in where.items())]

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +44,7 @@ class Context:
     claims: list[Claim]
     compares: list[Compare]
     figures: list[Figure]
+    unmatched: list[str] = field(default_factory=list)  # selections that matched no cell
 
     @classmethod
     def load(cls, out: Path) -> "Context":
@@ -92,7 +93,10 @@ class Context:
                 return c["label"][col]
             return c["settings"].get(col, c["settings"].get(f"{col}.name"))
 
-        return [c for c in self.cells if all(value(c, col) == v for col, v in where.items())]
+        chosen = [c for c in self.cells if all(value(c, col) == v for col, v in where.items())]
+        if not chosen and f"{what} ({_describe(where)})" not in self.unmatched:
+            self.unmatched.append(f"{what} ({_describe(where)})")
+        return chosen
 
 
 def validate_reporting(metric_names: list[str], table: TableSpec, claims: list[Claim], compares: list[Compare],
@@ -235,6 +239,7 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
         cells_a = ctx.select(comp.a, "compare.a")
         cells_b = ctx.select(comp.b, "compare.b")
         chosen = set(comp.a) | set(comp.b)
+        chosen |= {k[: -len(".name")] for k in chosen if k.endswith(".name")}  # "learner.name" is column "learner"
         if comp.pool:  # marginal comparison over the rest of the grid
             within = f"pooled over {len(cells_a)} and {len(cells_b)} cells"
             pairs = [([c["index"] for c in cells_a], [c["index"] for c in cells_b], _describe(comp.a),
@@ -407,10 +412,14 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                   "over many simulated runs (a run that never reaches a threshold counts as one episode past "
                   "the end); the papers test far fewer samples (episodes of one robot run, or a few "
                   "subjects), so our p values are far smaller for the same effect size."]
+    if ctx.unmatched:
+        parts += ["", "## Left out", "",
+                  "These select no cell of this grid (a value mistyped in the experiment file, or the grid "
+                  "narrowed with --set), so they are not shown: " + "; ".join(ctx.unmatched) + "."]
     return "\n".join(parts) + "\n"
 
 
-def write_summary(out: Path, grid=None) -> str:
+def write_summary(out: Path) -> str:
     """Recompute every table of a results folder from disk; returns the markdown."""
     ctx = Context.load(out)
     cell_ids = {c["cell_id"]: c["index"] for c in ctx.cells}
@@ -419,6 +428,9 @@ def write_summary(out: Path, grid=None) -> str:
     cells = cell_table(ctx, prs)
     claims = claim_table(ctx, prs)
     compares = compare_table(ctx, prs)
+    for fig in ctx.figures:  # so that a figure selecting nothing is named in the summary too
+        if fig.where:
+            ctx.select(fig.where, f"figure '{fig.name}'")
     cells.to_csv(ctx.out / "summary.csv", index=False)
     text = markdown(ctx, cells, claims, compares)
     atomic_write_text(ctx.out / "summary.md", text)

@@ -215,13 +215,6 @@ class ResultStore:
         atomic_write_parquet(self.done_dir / part, done)
         return int(bad.sum())
 
-    def load_runs(self, columns: list[str] | None = None) -> pd.DataFrame:
-        """The runs of the current grid (replicates beyond the current count are left out)."""
-        return load_runs(self.out, self.grid_cells(), self.grid.replicates, columns)
-
-    def grid_cells(self) -> dict[int, int]:
-        return {c.cell_id: c.index for c in self.grid.cells}
-
     def write_meta(self, meta: dict[str, Any]) -> None:
         atomic_write_text(self.out / META, json.dumps(meta, indent=1, default=repr))
 

@@ -98,8 +98,8 @@ def parse_memory(text: str) -> int:
         value = float(t) * factor
     except ValueError:
         raise SpecError(f"--max-memory {text!r}: expected a size such as 8GB or 512MiB") from None
-    if value <= 0:
-        raise SpecError(f"--max-memory {text!r}: must be positive")
+    if not math.isfinite(value) or value <= 0:
+        raise SpecError(f"--max-memory {text!r}: must be a positive, finite size")
     return int(value)
 
 
@@ -181,7 +181,7 @@ def wanted_chunk(total: int, n_dev: int, chunk_size: int | None) -> int:
     if chunk_size is not None:
         if chunk_size < 1:
             raise SpecError(f"--chunk-size {chunk_size}: must be >= 1")
-        return round_up(chunk_size, n_dev)
+        return round_up(min(chunk_size, total), n_dev)  # never more than the runs there are
     size = max(math.ceil(total / TARGET_CHUNKS), min(total, MIN_RUNS_PER_DEVICE * n_dev))
     return round_up(min(size, total), n_dev)
 
@@ -223,8 +223,7 @@ def plan_chunk(program: Program, inputs: Inputs, opts: RunOptions, log) -> tuple
     t0 = time.perf_counter()
     for _ in range(6):
         compiled = program.compile(inputs.chunk(0, size))
-        nbytes = compiled_bytes(compiled)
-        per_device = None if nbytes is None else nbytes  # memory_analysis is per device under SPMD
+        per_device = compiled_bytes(compiled)  # memory_analysis is per device under SPMD
         if per_device is None or per_device <= budget or opts.chunk_size is not None or size <= n_dev:
             break
         shrink = max(n_dev, (int(size * budget / per_device * 0.9) // n_dev) * n_dev)
@@ -309,7 +308,7 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
             "skipped_runs": result.skipped_runs, "nonfinite_runs": result.nonfinite_runs,
         })
         store.write_meta(meta)
-        reduce.write_summary(out, grid)
+        reduce.write_summary(out)
     return result
 
 

@@ -437,6 +437,9 @@ def _table(t: dict) -> TableSpec:
         den = [den] if isinstance(den, str) else den
         if "name" not in r or not num or not den:
             raise SpecError(f"{where} needs name, num and den")
+        for key, names in (("num", num), ("den", den)):
+            if not isinstance(names, list) or not all(isinstance(m, str) for m in names):
+                raise SpecError(f"{where}.{key} must be a metric name or a list of them")
         ratios.append(Ratio(_str(r["name"], f"{where}.name"), list(num), list(den), r.get("doc", "")))
     return TableSpec(metrics, last, thresholds, ratios)
 
@@ -471,12 +474,18 @@ def _compare(c: dict, i: int) -> Compare:
         if not isinstance(c.get(k), dict) or not c[k]:
             raise SpecError(f"{where}.{k} must be a table selecting cells, e.g. {{ learner = \"cq_lambda\" }}")
     stats_ = c.get("metrics")
-    if not isinstance(stats_, list) or not stats_:
+    if not isinstance(stats_, list) or not stats_ or not all(isinstance(m, str) for m in stats_):
         raise SpecError(f"{where}.metrics must be a non-empty list of metric names")
     window = _window(c, where, "last")
     paper = c.get("paper", {})
     if not isinstance(paper, dict):
         raise SpecError(f"{where}.paper must be a table of metric -> {{a, b, p}}")
+    for metric, numbers in paper.items():
+        if not isinstance(numbers, dict) or not set(numbers) <= {"a", "b", "p"}:
+            raise SpecError(f"{where}.paper.{metric} must be a table with a, b and/or p, e.g. "
+                            "{ a = 5.95, b = 8.49, p = 1.66e-6 }")
+        for k, v in numbers.items():
+            _num(v, f"{where}.paper.{metric}.{k}")
     pool = c.get("pool", False)
     if not isinstance(pool, bool):
         raise SpecError(f"{where}.pool must be true or false")
