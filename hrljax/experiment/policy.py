@@ -35,16 +35,36 @@ def greedy_actions(ctx, cell_index: int, replicate: int, steps: int):
     trial = comps["trial"].make(env, learner, advisor, return_state=True)
     _, lstate = jax.jit(trial)(run_key, params)
     ep = params["env"]
-    _, state = env.reset(keys.stream(run_key, keys.EVAL), ep)
+    obs, state = env.reset(keys.stream(run_key, keys.EVAL), ep)
     step = jax.jit(env.step)
     actions = []
     for t in range(steps):
-        action = int(learner.greedy(lstate, state.pos, env.action_mask(state, ep)))
+        action = int(learner.greedy(lstate, obs, env.action_mask(state, ep)))
         actions.append(action)
-        _, state, _, done, _ = step(keys.step_key(run_key, t), state, jnp.int32(action), ep)
+        obs, state, _, done, _ = step(keys.step_key(run_key, t), state, jnp.int32(action), ep)
         if bool(done):
             break
     return env, ep, actions, run_key
+
+
+def check_policy_figure(grid, fig_spec) -> None:
+    """Before anything compiles: the figure selects one cell whose env can draw a trajectory
+    and whose learner can report its greedy policy."""
+    from hrljax.core.types import Learner
+    from hrljax.experiment.reduce import select_cells
+
+    what = f"figure '{fig_spec.name}'"
+    cells = [{"label": c.label, "settings": c.settings, "cell": c} for c in grid.cells]
+    chosen = select_cells(cells, grid.columns, fig_spec.where, what)
+    if len(chosen) != 1:
+        raise SpecError(f"{what}: where = {fig_spec.where} selects {len(chosen)} cells; it must select exactly one")
+    group = next(g for g in grid.groups if any(c is chosen[0]["cell"] for c in g.cells))
+    env = group.classes["env"].build(group.static["env"])  # a backend may be its own class
+    learner_cls = group.classes["learner"]
+    if not hasattr(env, "render_trajectory"):
+        raise SpecError(f"{what}: env {env.name} ({type(env).__name__}) cannot draw a trajectory")
+    if learner_cls.greedy is Learner.greedy:
+        raise SpecError(f"{what}: learner {learner_cls.name} cannot report a greedy policy")
 
 
 def render_policy(ctx, fig_spec) -> None:
@@ -54,8 +74,6 @@ def render_policy(ctx, fig_spec) -> None:
                         "select exactly one")
     cell = cells[0]
     env, params, actions, run_key = greedy_actions(ctx, cell["index"], fig_spec.replicate, fig_spec.steps)
-    if not hasattr(env, "render_trajectory"):
-        raise SpecError(f"figure '{fig_spec.name}': env {env.name} ({type(env).__name__}) cannot draw a trajectory")
     label = ", ".join(f"{k}={v}" for k, v in cell["label"].items() if v is not None)
     title = (fig_spec.title or "greedy policy after learning") + f" ({label}, replicate {fig_spec.replicate})"
     env.render_trajectory(ctx.out / f"{fig_spec.name}.png", params, actions,

@@ -82,21 +82,27 @@ class Context:
         return 0
 
     def select(self, where: dict[str, Any], what: str) -> list[dict[str, Any]]:
-        known = set(self.columns) | {k for c in self.cells for k in c["settings"]}
-        known |= {k[: -len(".name")] for k in known if k.endswith(".name")}
-        for col in where:
-            if col not in known:
-                raise SpecError(f"{what}: '{col}' is not a grid column or setting{did_you_mean(col, known)}")
-
-        def value(c, col):
-            if col in c["label"]:
-                return c["label"][col]
-            return c["settings"].get(col, c["settings"].get(f"{col}.name"))
-
-        chosen = [c for c in self.cells if all(value(c, col) == v for col, v in where.items())]
+        chosen = select_cells(self.cells, self.columns, where, what)
         if not chosen and f"{what} ({_describe(where)})" not in self.unmatched:
             self.unmatched.append(f"{what} ({_describe(where)})")
         return chosen
+
+
+def select_cells(cells: list[dict[str, Any]], columns: list[str], where: dict[str, Any], what: str):
+    """The cells (dicts with ``label`` and ``settings``) matching every ``column = value`` of
+    ``where``; a column that is neither a grid column nor a setting is an error."""
+    known = set(columns) | {k for c in cells for k in c["settings"]}
+    known |= {k[: -len(".name")] for k in known if k.endswith(".name")}
+    for col in where:
+        if col not in known:
+            raise SpecError(f"{what}: '{col}' is not a grid column or setting{did_you_mean(col, known)}")
+
+    def value(c, col):
+        if col in c["label"]:
+            return c["label"][col]
+        return c["settings"].get(col, c["settings"].get(f"{col}.name"))
+
+    return [c for c in cells if all(value(c, col) == v for col, v in where.items())]
 
 
 def validate_reporting(metric_names: list[str], table: TableSpec, claims: list[Claim], compares: list[Compare],

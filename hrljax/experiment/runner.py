@@ -253,6 +253,11 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
     grid = resolve(spec)
     reduce.validate_reporting([m["name"] for m in metric_records(grid)], spec.table, spec.claims, spec.compares,
                               spec.figures)
+    for fig in spec.figures:
+        if fig.kind == "policy":
+            from hrljax.experiment.policy import check_policy_figure
+
+            check_policy_figure(grid, fig)
     out = Path(opts.out) if opts.out is not None else Path("results") / spec.name
     store = ResultStore(out, grid, fresh=opts.fresh)
     mesh = device_mesh()
