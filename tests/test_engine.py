@@ -57,6 +57,22 @@ def test_grid_axes_static_and_dynamic(tmp_path):
     assert grid.columns == ["env.max_actions", "learner.alpha"]
 
 
+def test_unkeyed_settings_share_run_keys():
+    """The MINT trial's eval_policy never touches a run's random draws (keyed = False): its
+    values are distinct cells with the same run keys, as if paired."""
+    from pathlib import Path
+
+    spec = load_spec(Path(__file__).parents[1] / "experiments" / "mint_kitchen_advice.toml")
+    cells = resolve(spec).cells
+    by_condition = {}
+    for c in cells:
+        by_condition.setdefault(c.label["condition"], []).append(c)
+    for pair in by_condition.values():
+        assert {c.settings["trial.eval_policy"] for c in pair} == {"shared", "q"}
+        assert len({c.key_id for c in pair}) == 1 and len({c.cell_id for c in pair}) == 2
+    assert len({c.key_id for c in cells}) == len(by_condition)  # conditions still differ
+
+
 def test_conditions_that_would_vanish_or_be_overridden_are_refused():
     from hrljax.core.errors import SpecError
 

@@ -36,8 +36,10 @@ class Setting:
     """One knob of a component.
 
     ``lo``/``hi`` bound the value (inclusive unless ``lo_open``/``hi_open``);
-    ``static`` marks a setting that changes shapes or code; ``source`` says where the
-    default comes from (a paper section, or "assumption" with the reason in ``doc``).
+    ``static`` marks a setting that changes shapes or code; ``keyed = False`` one that never
+    touches a run's random draws (which policy is evaluated, say), so it stays out of the run
+    keys and its values share common random numbers; ``source`` says where the default comes
+    from (a paper section, or "assumption" with the reason in ``doc``).
     """
 
     name: str
@@ -50,6 +52,7 @@ class Setting:
     hi_open: bool = False
     choices: tuple[str, ...] = ()
     static: bool = False
+    keyed: bool = True
     unit: str = ""
     source: str = ""
 

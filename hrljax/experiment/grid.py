@@ -226,9 +226,10 @@ def resolve(spec: ExperimentSpec) -> Grid:
             used.remove("advisor")
         any_advisor_used |= "advisor" in used
         settings: dict[str, Any] = {}
-        applies: dict[str, bool] = {}
+        unkeyed: set[str] = set()
         for kind in used:
             cls = registry.lookup(kind, chosen[kind])
+            unkeyed |= {f"{kind}.{s.name}" for s in cls.schema if not s.keyed}
             vals = cls.schema.defaults()
             for path, k, comp, key, v in scalars:
                 if k == kind and comp in (None, chosen[kind]):
@@ -257,8 +258,8 @@ def resolve(spec: ExperimentSpec) -> Grid:
                                 "here, so one of them would vanish from the tables")
             continue
         seen[fingerprint] = len(cells)
-        key_settings = {k: v for k, v in settings.items()
-                        if not any(k == p or k.startswith(p + ".") for p in spec.pair_over)}
+        key_settings = {k: v for k, v in settings.items() if k not in unkeyed
+                        and not any(k == p or k.startswith(p + ".") for p in spec.pair_over)}
         cells.append(Cell(len(cells), settings, label, keys.cell_hash(settings), keys.cell_hash(key_settings)))
     all_keys = {k for c in cells for k in c.settings}
     for p in spec.pair_over:

@@ -87,7 +87,8 @@ class MintTrial(Trial):
         Int("n_eval", 0, lo=0, hi=100_000, static=True, source="MINT-RL Sec. 4.1.1 / 4.2.2",
             doc="evaluation rollouts after each episode; 0: the environment's paper value "
                 "(20 kitchen, 50 sorting)"),
-        Choice("eval_policy", "shared", ("shared", "q"), static=True, source="reading of MINT-RL Sec. 4.1.1",
+        Choice("eval_policy", "shared", ("shared", "q"), static=True, keyed=False,
+               source="reading of MINT-RL Sec. 4.1.1",
                doc="evaluated policy: Alg. 4 with the stored advice A (shared) or Q alone (q)"),
     ))
     summary = "MINT-RL protocol: interactive episodes, greedy evaluation after each (Alg. 1)"
