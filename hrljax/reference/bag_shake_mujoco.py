@@ -17,18 +17,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-G = 9.81
+from hrljax.reference.bag_shake_numpy import G
+from hrljax.reference.bag_shake_numpy import position as grid_position  # the other reference's grid
+
 XML = Path(__file__).resolve().parents[1] / "envs" / "bag_shake" / "bag_shake.xml"
-SPACING_LEVELS = (-3, -2, -1, 1, 2, 3)
-
-
-def grid_position(state: int) -> np.ndarray:
-    """Unit position of state ``state`` (0 centre; 1 + 6 axis + level index)."""
-    out = np.zeros(3)
-    if state > 0:
-        axis, idx = divmod(state - 1, 6)
-        out[axis] = SPACING_LEVELS[idx]
-    return out
 
 
 def trapezoid(distance, speed, accel):
