@@ -221,3 +221,17 @@ def test_mixed_programs_keep_every_column(tmp_path):
     assert np.isnan(by_learner.loc["q_lambda", "first_advice:median"])
     assert np.isnan(by_learner.loc["q_lambda", "first_advice:reached"])
     assert not np.isnan(by_learner.loc["cq_lambda", "first_advice:reached"])
+
+
+def test_chunk_size_floor_depends_on_the_device():
+    """A CPU cuts a group into about 8 chunks (64 runs at least); an accelerator, whose
+    time per chunk does not grow with its runs, keeps groups of up to 4096 runs whole."""
+    from hrljax.experiment.runner import wanted_chunk
+
+    assert wanted_chunk(4000, 1, None, "cpu") == 500
+    assert wanted_chunk(100, 1, None, "cpu") == 64
+    assert wanted_chunk(4000, 1, None, "gpu") == 4000
+    assert wanted_chunk(10**6, 1, None, "gpu") == 125_000
+    assert wanted_chunk(10_000, 4, None, "gpu") == 10_000  # 4 devices x 4096 > the group
+    assert wanted_chunk(1000, 1, 300, "gpu") == 300  # --chunk-size wins
+    assert wanted_chunk(10, 4, None, "cpu") == 12  # whole group, rounded up to the devices

@@ -40,7 +40,11 @@ from hrljax.experiment.results import ResultStore, environment_record, metric_re
 from hrljax.experiment.spec import ExperimentSpec
 
 TARGET_CHUNKS = 8  # aim for this many chunks (progress and resume granularity)
-MIN_RUNS_PER_DEVICE = 64  # but never smaller chunks than this per device
+# but never smaller chunks than this per device. A CPU's time grows with the runs in a
+# chunk, so small chunks cost nothing there; an accelerator's time per chunk is set by the
+# trial's sequential steps (a few thousand runs take as long as one: benchmarks/), so there
+# a sweep cut into 8 small chunks would take 8 times as long.
+MIN_RUNS_PER_DEVICE = {"cpu": 64, "accelerator": 4096}
 DEVICE_MEMORY_FRACTION = 0.75
 HOST_MEMORY_FRACTION = 0.5
 
@@ -177,12 +181,15 @@ def round_up(n: int, k: int) -> int:
     return int(math.ceil(n / k) * k)
 
 
-def wanted_chunk(total: int, n_dev: int, chunk_size: int | None) -> int:
+def wanted_chunk(total: int, n_dev: int, chunk_size: int | None, platform: str = "cpu") -> int:
+    """Runs per call before the memory check: ``--chunk-size``, else about a
+    ``TARGET_CHUNKS``-th of the group, but at least ``MIN_RUNS_PER_DEVICE`` per device."""
     if chunk_size is not None:
         if chunk_size < 1:
             raise SpecError(f"--chunk-size {chunk_size}: must be >= 1")
         return round_up(min(chunk_size, total), n_dev)  # never more than the runs there are
-    size = max(math.ceil(total / TARGET_CHUNKS), min(total, MIN_RUNS_PER_DEVICE * n_dev))
+    floor = MIN_RUNS_PER_DEVICE["cpu" if platform == "cpu" else "accelerator"]
+    size = max(math.ceil(total / TARGET_CHUNKS), min(total, floor * n_dev))
     return round_up(min(size, total), n_dev)
 
 
@@ -219,7 +226,7 @@ def plan_chunk(program: Program, inputs: Inputs, opts: RunOptions, log) -> tuple
     """Compile at the wanted chunk size and shrink it until it fits the memory budget."""
     n_dev = program.n_dev
     budget = memory_budget(opts.max_memory, program.mesh)
-    size = wanted_chunk(len(inputs), n_dev, opts.chunk_size)
+    size = wanted_chunk(len(inputs), n_dev, opts.chunk_size, program.mesh.devices.flat[0].platform)
     t0 = time.perf_counter()
     for _ in range(6):
         compiled = program.compile(inputs.chunk(0, size))
