@@ -17,7 +17,7 @@ if [ "$phase" = 1 ]; then
 {
 run 170 python3 benchmarks/bench_mjx.py --runs 1,1000,10000,32000 --repeats 1 --out "$OUT/bench_mjx.json"
 run 170 python3 -m hrljax.cli run cq_lambda_vs_q_lambda --quiet --set env.backend=mjx --set env.reward_timing=episode_end \
-    --chunk-size 1000 --out gpu_results/cq_lambda_vs_q_lambda_mjx
+    --out gpu_results/cq_lambda_vs_q_lambda_mjx
 run 150 python3 -m hrljax.cli bench q_lambda_bag_shake --runs 1,1000,10000,100000,1000000 --numpy-runs 1 \
     --set env.reward_timing=per_reading --out "$OUT/bench_qlambda.jsonl"
 run 60 python3 -m hrljax.cli run cq_lambda_vs_q_lambda --quiet --out gpu_results/cq_lambda_vs_q_lambda
@@ -25,7 +25,7 @@ run 60 python3 -m hrljax.cli run cq_lambda_vs_q_lambda --quiet --out gpu_results
 log="$OUT/log1.txt"
 else
 {
-run 570 python3 -m hrljax.cli run q_lambda_bag_shake_mjx --seeds "$seeds" --chunk-size "$((seeds * 3))" \
+run 570 python3 -m hrljax.cli run q_lambda_bag_shake_mjx --seeds "$seeds" \
     --out gpu_results/q_lambda_bag_shake_mjx
 } > "$OUT/log2.txt" 2>&1
 log="$OUT/log2.txt"
