@@ -8,13 +8,15 @@
   the traced function, so these numbers are only the defaults.
 
   Speed (DESIGN.md, MJX sharp edges): every geom has contype = conaffinity = 0 and the
-  only contacts are the five explicit object/table pairs; no cylinders; one sphere per
-  object; slide joints for the objects (a point mass on a table needs no rotation);
-  Newton solver with few iterations. The bag is visual only: it carries no contact.
+  only contacts are the five explicit object/table pairs, frictionless (condim 1: the
+  scale reads only the vertical force; env setting mjx_table_contact); no cylinders; one
+  sphere per object; slide joints for the objects (a point mass on a table needs no
+  rotation); Newton solver, one iteration (env setting mjx_iterations, written on the
+  model by the environment). The bag is visual only: it carries no contact.
 -->
 <mujoco model="bag_shake">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.005" integrator="Euler" solver="Newton" iterations="2"
+  <option timestep="0.005" integrator="Euler" solver="Newton" iterations="1"
           ls_iterations="4" cone="pyramidal" gravity="0 0 -9.81"/>
   <size memory="1M"/>
 
@@ -97,11 +99,11 @@
   </worldbody>
 
   <contact>
-    <pair geom1="obj0" geom2="table"/>
-    <pair geom1="obj1" geom2="table"/>
-    <pair geom1="obj2" geom2="table"/>
-    <pair geom1="obj3" geom2="table"/>
-    <pair geom1="obj4" geom2="table"/>
+    <pair condim="1" geom1="obj0" geom2="table"/>
+    <pair condim="1" geom1="obj1" geom2="table"/>
+    <pair condim="1" geom1="obj2" geom2="table"/>
+    <pair condim="1" geom1="obj3" geom2="table"/>
+    <pair condim="1" geom1="obj4" geom2="table"/>
   </contact>
 
   <equality>

@@ -90,7 +90,9 @@ def bag_shake_schema() -> Schema:
                doc="physics backend: closed-form kinematic gripper, or MuJoCo MJX"),
         Int("max_actions", 100, lo=1, hi=100_000, static=True, source=src_cq,
             doc="fixed horizon: actions per episode (the paper's 100)"),
-        Int("substeps", 4, lo=1, hi=256, static=True, source="numerics",
+        # numerics settings never choose a run's random draws (keyed=False): a sweep over
+        # them compares the same episodes, integrated more or less finely
+        Int("substeps", 4, lo=1, hi=256, static=True, keyed=False, source="numerics",
             doc="sub-intervals per constant-acceleration phase for the swing and the knot"),
         Int("n_objects", 5, lo=1, hi=64, static=True, source=src_cq,
             doc="identical objects in the bag (the paper's five screws)"),
@@ -146,12 +148,16 @@ def bag_shake_schema() -> Schema:
         Float("reward_time_unit_s", 60.0, lo=0.0, lo_open=True, unit="s", source="reading of Eq. 7",
               doc="unit of t_j in Eq. 7 (minutes; see module doc)"),
         # -- settings of the MJX backend only (hrljax.envs.bag_shake.mjx) --
-        Int("mjx_substeps", 48, lo=2, hi=4096, static=True, source="numerics",
+        Int("mjx_substeps", 48, lo=2, hi=4096, static=True, keyed=False, source="numerics",
             doc="physics steps per action, of equal length (mjx backend): 3.3-6.9 ms at the defaults"),
-        Int("mjx_iterations", 2, lo=1, hi=100, static=True, source="numerics",
-            doc="Newton solver iterations per physics step, warm-started (mjx backend)"),
-        Int("mjx_ls_iterations", 4, lo=1, hi=100, static=True, source="numerics",
+        Int("mjx_iterations", 1, lo=1, hi=100, static=True, keyed=False, source="numerics",
+            doc="Newton solver iterations per physics step, warm-started (mjx backend); one is "
+                "exact while the objects are held (see the mjx module docstring)"),
+        Int("mjx_ls_iterations", 4, lo=1, hi=100, static=True, keyed=False, source="numerics",
             doc="line-search iterations of the Newton solver (mjx backend)"),
+        Choice("mjx_table_contact", "frictionless", ("frictionless", "friction"), static=True, keyed=False,
+               source="numerics", doc="contact of the objects with the table (mjx backend): frictionless "
+               "(condim 1; the scale reads only the vertical force) or with MuJoCo's default friction (condim 3)"),
         Float("servo_hz", 10.0, lo=0.0, lo_open=True, hi=40.0, unit="Hz", source="assumption",
               doc="bandwidth of the gripper's position servo, critically damped (mjx backend); "
                   "an industrial arm's position loop"),
