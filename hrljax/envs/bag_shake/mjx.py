@@ -70,18 +70,19 @@ kinematic backend's ``substeps`` is not used here),
 0.16 s, a 180 mm one 0.33 s), written on the model's ``opt.timestep`` inside the traced
 step; semi-implicit Euler (joint damping is explicit: ``eulerdamp`` is off, the swing
 damping is far inside its stability bound), Newton solver with ``mjx_iterations`` and
-``mjx_ls_iterations`` (the model has 20 DOFs and at most 30 constraint rows; the
-solver is warm-started from the previous step's acceleration, which is part of the
-state). One Newton iteration (the default) is exact while the objects are held: the
-holds are equality constraints, whose soft-constraint cost is quadratic in the
-accelerations, so Newton's first step with its exact line search is the minimum; once
-objects land, the table contacts are frictionless by default (``mjx_table_contact``:
-the scale reads only the vertical force, and how a landed object slides is not
-observed). Against two iterations with friction (the defaults before 2026-12-14) the
-two give the very same knot openings and times to empty in 128 paired calibration
-episodes (``tests/test_bag_shake_mjx.py`` checks a few), for 1.6x fewer CPU cycles per
-physics step and no solver loop on a GPU. Matrix products at full float32 precision (``jax.default_matmul_precision
-("highest")`` around the physics: GPUs would otherwise use TF32). The env params are dynamic leaves written on the ``mjx.Model`` inside the
+``mjx_ls_iterations`` (the model has 20 DOFs and at most 20 constraint rows, 35 with
+table friction; the solver is warm-started from the previous step's acceleration, which
+is part of the state). One Newton iteration (the default) is exact while the objects are
+held: the holds are equality constraints, whose soft-constraint cost is quadratic in the
+accelerations, so Newton's first step with its exact line search is the minimum. Once
+objects land, the table contacts are frictionless by default (``mjx_table_contact``: the
+scale reads only the vertical force, and how a landed object slides is not observed).
+Against two iterations with friction (the defaults before 2026-12-14) this gives the very
+same knot openings and times to empty in 128 paired calibration episodes
+(``tests/test_bag_shake_mjx_numerics.py`` checks eight), at 1.6x the CPU rate of
+``mjx.step`` (2x that of the whole env step at 64 bags) and with no solver loop on a GPU.
+Matrix products at full float32 precision (``jax.default_matmul_precision("highest")``
+around the physics: GPUs would otherwise use TF32). The env params are dynamic leaves written on the ``mjx.Model`` inside the
 traced function (:meth:`MjxBagShake.physics_model`: object and bag masses, bag length,
 gripper height, swing damping, servo gains, knot orientation), so any of them can be a
 vmapped grid axis. The constraint regularisation MuJoCo derives at compile time
