@@ -150,7 +150,9 @@ the chunk size.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes.util
+import io
 import os
 from pathlib import Path
 
@@ -172,7 +174,11 @@ import mujoco  # noqa: E402
 import numpy as np
 from flax import struct
 from jax import lax
-from mujoco import mjx
+
+# mujoco.mjx prints "Failed to import warp" on every import where its optional Warp backend
+# is not installed; we use impl="jax", so that line is noise in every run's output
+with contextlib.redirect_stdout(io.StringIO()):
+    from mujoco import mjx
 
 from hrljax.core.numerics import fsum, norm3
 from hrljax.envs.bag_shake import grid, knot
