@@ -31,7 +31,7 @@ from hrljax.trials.episodic import EpisodicTrial
 
 
 def defaults(component, **over):
-    out = {s.name: jnp.asarray(s.to_leaf(s.default)) for s in component.schema if not s.static}
+    out = component.schema.leaves()
     out.update({k: jnp.asarray(v, out[k].dtype) for k, v in over.items()})
     return out
 

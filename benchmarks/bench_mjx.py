@@ -58,13 +58,9 @@ def _jaxlib_version():
         return None
 
 
-def default_params(env):
-    return {s.name: jnp.asarray(s.to_leaf(s.default)) for s in env.schema if not s.static}
-
-
 def mjx_program(env, n, actions):
     """``run(keys) -> total reward``: n bags, ``actions`` random legal actions each."""
-    p = default_params(env)
+    p = env.schema.leaves()
     legal = jnp.asarray(grid.LEGAL)
 
     def episode(key):
@@ -105,7 +101,7 @@ def bench_cpu(env, n, actions, threads, max_bags):
     import copy
 
     m = copy.deepcopy(env.mj_model)
-    fields = {k: np.asarray(v) for k, v in env.model_fields(default_params(env)).items()}
+    fields = {k: np.asarray(v) for k, v in env.model_fields(env.schema.leaves()).items()}
     for k, v in fields.items():
         getattr(m, k)[...] = v
     substeps = int(env.static["mjx_substeps"])

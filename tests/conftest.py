@@ -17,14 +17,3 @@ def pytest_sessionfinish(session, exitstatus):
     # pytest exits 5 when it collected no tests; a test command that tests nothing fails.
     if exitstatus == pytest.ExitCode.NO_TESTS_COLLECTED:
         session.exitstatus = pytest.ExitCode.TESTS_FAILED
-
-
-@pytest.fixture
-def default_params():
-    """Dynamic settings of a component at their defaults, as the jitted code sees them."""
-    import jax.numpy as jnp
-
-    def make(component):
-        return {s.name: jnp.asarray(s.to_leaf(s.default)) for s in component.schema if not s.static}
-
-    return make

@@ -13,7 +13,7 @@ from hrljax.trials.mint import MintTrial
 
 
 def leaves(component, **over):
-    return {s.name: jnp.asarray(s.to_leaf(over.get(s.name, s.default))) for s in component.schema if not s.static}
+    return component.schema.leaves(**over)
 
 
 class Runs:

@@ -89,7 +89,7 @@ def test_along_the_knot_beats_across_and_downward_acceleration_helps():
 
 
 def params():
-    return {s.name: jnp.asarray(s.to_leaf(s.default)) for s in ENV.schema if not s.static}
+    return ENV.schema.leaves()
 
 
 def test_step_matches_numpy_reference():

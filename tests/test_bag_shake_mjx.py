@@ -21,7 +21,7 @@ from hrljax.reference.bag_shake_mujoco import BagShakeMujocoReference
 
 B = 16
 ENV = KinematicBagShake.build({"backend": "mjx"})
-DEFAULTS = {s.name: s.to_leaf(s.default) for s in ENV.schema if not s.static}
+DEFAULTS = {k: np.asarray(v) for k, v in ENV.schema.leaves().items()}  # host values: the checks compute with them
 N_OBJ = int(ENV.static["n_objects"])
 G = knot.G
 

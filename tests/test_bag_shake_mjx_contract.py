@@ -21,10 +21,6 @@ from hrljax.trials.episodic import EpisodicTrial
 STATIC = {"backend": "mjx", "max_actions": 12}
 
 
-def dynamic(component):
-    return {s.name: jnp.asarray(s.to_leaf(s.default)) for s in component.schema if not s.static}
-
-
 def test_one_setting_switches_the_backend():
     env = KinematicBagShake.build({"backend": "mjx"})
     assert isinstance(env, MjxBagShake) and env.name == "bag_shake"
@@ -35,7 +31,7 @@ def test_one_setting_switches_the_backend():
 
 def test_step_outputs_match_the_kinematic_backend():
     """obs, reward, done and every ``info`` entry: same names, shapes and dtypes."""
-    params = dynamic(KinematicBagShake)
+    params = KinematicBagShake.schema.leaves()
     out = {}
     for name, env in (("kin", KinematicBagShake.build({})), ("mjx", KinematicBagShake.build({"backend": "mjx"}))):
         def one(key, env=env):
@@ -89,8 +85,8 @@ def make_trial():
     learner = QLambda(QLambda.resolve_static({}, {"gamma": [0.9], "lambda": [0.5]}))
     trial = EpisodicTrial({"episodes": 2}).make(env, learner)
     # a short knot (4 mm) so that bags empty within the 12-action horizon
-    env_params = dict(dynamic(env), knot_length_mm=jnp.float32(4.0))
-    params = {"env": env_params, "learner": dynamic(learner), "advisor": {}, "trial": {}}
+    env_params = env.schema.leaves(knot_length_mm=4.0)
+    params = {"env": env_params, "learner": learner.schema.leaves(), "advisor": {}, "trial": {}}
     return env, trial, params
 
 

@@ -27,7 +27,7 @@ Y3, YM3 = grid.state_index(1, 3), grid.state_index(1, -3)
 
 def y_shaking(static):
     env = KinematicBagShake.build({"backend": "mjx", **static})
-    p = {s.name: jnp.asarray(s.to_leaf(s.default)) for s in env.schema if not s.static}
+    p = env.schema.leaves()
 
     def episode(key):
         _, st = env.reset(key, p)

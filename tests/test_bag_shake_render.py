@@ -11,7 +11,7 @@ from hrljax.envs.bag_shake.kinematic import EpisodeNoise, KinematicBagShake
 from hrljax.envs.bag_shake.render import action_index, render_png, simulate_actions
 
 ENV = KinematicBagShake.build({"backend": "mjx"})
-PARAMS = {s.name: jnp.asarray(s.to_leaf(s.default)) for s in ENV.schema if not s.static}
+PARAMS = ENV.schema.leaves()
 NOISE = EpisodeNoise(jnp.float32(0.6), jnp.float32(5.0), jnp.asarray([0.1, 0.2, 0.3, 0.4, 0.5], jnp.float32))
 ACTIONS = [action_index(a) for a in "Y3,Y-3,Y3,Y-3,C,Z-2,C".split(",")]
 

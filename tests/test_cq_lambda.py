@@ -23,12 +23,8 @@ SPEC = EnvSpec(19, 19)
 EXPERT = np.array([[3, 1, 4], [2, 4, 0]])  # Sec. 5, written out: centre +10/-10/+50 %, swing keep/+50/-50 %
 
 
-def leaves(component, **overrides):
-    """Dynamic settings of ``component`` as the jitted code receives them."""
-    values = component.schema.defaults()
-    for name, value in overrides.items():
-        values[name] = component.schema[name].check(value, name)
-    return {s.name: jnp.asarray(s.to_leaf(values[s.name])) for s in component.schema if not s.static}
+def leaves(component, **over):
+    return component.schema.leaves(**over)
 
 
 def hand_q(seed=0):

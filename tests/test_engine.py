@@ -186,10 +186,7 @@ def test_large_batches_are_bitwise_invariant():
     env, ql = KinematicBagShake({}), QLambda({"trace_capacity": 22})
     trial = EpisodicTrial({"episodes": 4})
 
-    def leaves(c):
-        return {s.name: jnp.asarray(s.to_leaf(s.default)) for s in c.schema if not s.static}
-
-    params = {"env": leaves(env), "learner": leaves(ql), "advisor": {}, "trial": {}}
+    params = {"env": env.schema.leaves(), "learner": ql.schema.leaves(), "advisor": {}, "trial": {}}
     params["env"]["slip_mobility"] = jnp.float32(120.0)  # more openings: more Eq. 7 terms
     f = jax.jit(jax.vmap(trial.make(env, ql), in_axes=(0, None)))
     rk = keys.run_keys(11, np.zeros(256), np.arange(256))

@@ -28,15 +28,11 @@ def test_experiment_file_resolves_and_reports(name):
 
 
 def _program_and_params(spec, **where):
-    """The trial of the group holding the cell whose label matches ``where``, and its params."""
+    """The trial of the one cell ``where`` selects, and that cell's params for ``RUNS`` runs."""
     grid = resolve(spec)
-    for group in grid.groups:
-        for row, cell in enumerate(group.cells):
-            if all(cell.label.get(k) == v or cell.settings.get(k) == v for k, v in where.items()):
-                comps = group.build()
-                trial = comps["trial"].make(comps["env"], comps["learner"], comps.get("advisor"))
-                return trial, group.stacked_params(np.zeros(RUNS, int) + row)
-    raise AssertionError(f"no cell {where}")
+    (cell,) = grid.select(where, "test")
+    group, row = grid.group_of(cell)
+    return group.trial(), group.stacked_params(np.full(RUNS, row))
 
 
 RUNS = 4

@@ -15,11 +15,7 @@ from hrljax.reference.kitchen_numpy import KitchenNumpy
 
 
 def params(env, **over):
-    out = {}
-    for s in env.schema:
-        if not s.static:
-            out[s.name] = jnp.asarray(s.to_leaf(over.get(s.name, s.default)))
-    return out
+    return env.schema.leaves(**over)
 
 
 def recipe_set(mask, n=3):

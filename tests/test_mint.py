@@ -32,7 +32,7 @@ N_SAMPLES = 20_000
 
 
 def leaves(component, **over):
-    return {s.name: jnp.asarray(s.to_leaf(over.get(s.name, s.default))) for s in component.schema if not s.static}
+    return component.schema.leaves(**over)
 
 
 def transition(s, a, r, s2, terminal=False, valid=True, truncated=False):

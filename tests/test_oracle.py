@@ -23,7 +23,7 @@ CODES = [NO_ADVICE, REJECT, 0, 1, 2, 3, 4]
 
 
 def ap(**over):
-    return {s.name: jnp.asarray(s.to_leaf(over.get(s.name, s.default))) for s in ORACLE.schema if not s.static}
+    return ORACLE.schema.leaves(**over)
 
 
 def ref_settings(**over):
@@ -159,7 +159,7 @@ def test_subgoal_reward_counts_the_subgoals_entered():
 
 def test_kitchen_suggestions_are_available_and_shortest_in_every_state():
     env, kref = Kitchen(), KitchenNumpy(3, (0, 1))
-    p_env = {s.name: jnp.asarray(s.to_leaf(s.default)) for s in env.schema if not s.static}
+    p_env = env.schema.leaves()
     _, s0 = env.reset(jax.random.key(0), p_env)
     dist = kref.steps_to_success()
     live = [s for s in kref.states() if not kref.is_terminal(s)]
@@ -187,7 +187,7 @@ def test_kitchen_suggestions_are_available_and_shortest_in_every_state():
 
 def test_the_sorting_human_cannot_know_the_box():
     env = Sorting()
-    p_env = {s.name: jnp.asarray(s.to_leaf(s.default)) for s in env.schema if not s.static}
+    p_env = env.schema.leaves()
     _, s0 = env.reset(jax.random.key(0), p_env)
     mask = jnp.ones(6, bool)
     for weight in (S.LOW, S.HIGH):
@@ -207,7 +207,7 @@ def test_the_sorting_human_cannot_know_the_box():
 def test_the_human_is_batch_invariant_over_its_settings():
     """One step of the human alone == the same step inside a vmap over advisor settings."""
     env = Sorting()
-    p_env = {s.name: jnp.asarray(s.to_leaf(s.default)) for s in env.schema if not s.static}
+    p_env = env.schema.leaves()
     _, s0 = env.reset(jax.random.key(0), p_env)
     cells = [ap(p_suggest=1.0, unsure_input="random"), ap(p_suggest=0.5, temperature=0.7, p_reject=1.0),
              ap(p_feedback=1.0, unsure_input="hypothesis", myopic=True), ap(p_undo=0.5, equal_margin=1.0)]

@@ -15,7 +15,7 @@ from mint_runs import Runs
 
 
 def params(env, **over):
-    return {s.name: jnp.asarray(s.to_leaf(over.get(s.name, s.default))) for s in env.schema if not s.static}
+    return env.schema.leaves(**over)
 
 
 def state_of(env, p, index, weight=S.LOW, colour=S.ORANGE):

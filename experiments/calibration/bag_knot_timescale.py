@@ -34,7 +34,7 @@ POLICIES = {"random": None, "Y3": (1, 3), "Y2": (1, 2), "Y1": (1, 1), "X3": (0, 
 
 def main(episodes: int = EPISODES) -> None:
     env = KinematicBagShake({})
-    base = {s.name: jnp.asarray(s.to_leaf(s.default)) for s in env.schema if not s.static}
+    base = env.schema.leaves()
     legal = jnp.asarray(grid.LEGAL)
 
     def episode(key, params, a, b, random):

@@ -178,6 +178,18 @@ class Schema:
     def defaults(self) -> dict[str, Any]:
         return {s.name: s.default for s in self.settings}
 
+    def leaves(self, **overrides) -> dict[str, Any]:
+        """The dynamic settings as the jitted code receives them: array leaves of the
+        defaults, with ``overrides`` (name = value) checked like any other input."""
+        import jax.numpy as jnp
+
+        unknown = set(overrides) - set(self.names())
+        if unknown:
+            raise KeyError(f"no settings {sorted(unknown)} in {self.names()}")
+        values = self.defaults()
+        values.update({k: self[k].check(v, k) for k, v in overrides.items()})
+        return {s.name: jnp.asarray(s.to_leaf(values[s.name])) for s in self.settings if not s.static}
+
 
 def merge_schemas(*schemas: Schema) -> Schema:
     """One schema from several (a learner that extends another adds its own settings)."""

@@ -66,6 +66,11 @@ class Group:
     def build(self) -> dict[str, Component]:
         return {kind: cls.build(self.static[kind]) for kind, cls in self.classes.items()}
 
+    def trial(self, **kw):
+        """The group's ``trial(key, params) -> metrics``, built from its components."""
+        comps = self.build()
+        return comps["trial"].make(comps["env"], comps["learner"], comps.get("advisor"), **kw)
+
     def stacked_params(self, cell_rows: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
         """Dynamic settings for runs whose cells are ``self.cells[cell_rows[i]]``."""
         out: dict[str, dict[str, np.ndarray]] = {}
@@ -108,6 +113,22 @@ class Grid:
     @property
     def n_runs(self) -> int:
         return len(self.cells) * self.replicates
+
+    def select(self, where: dict[str, Any], what: str) -> list[Cell]:
+        """The cells matching every ``column = value`` of ``where`` (the tables' own rule,
+        :func:`hrljax.experiment.reduce.select_cells`)."""
+        from hrljax.experiment.reduce import select_cells
+
+        cells = [{"label": c.label, "settings": c.settings, "cell": c} for c in self.cells]
+        return [c["cell"] for c in select_cells(cells, self.columns, where, what)]
+
+    def group_of(self, cell: Cell) -> tuple[Group, int]:
+        """The group that compiles ``cell`` and the cell's row in it."""
+        for g in self.groups:
+            for row, c in enumerate(g.cells):
+                if c is cell:
+                    return g, row
+        raise KeyError(cell.index)
 
 
 def _uses_advisor(learner_cls, trial_cls) -> bool:

@@ -51,14 +51,12 @@ def check_policy_figure(grid, fig_spec) -> None:
     """Before anything compiles: the figure selects one cell whose env can draw a trajectory
     and whose learner can report its greedy policy."""
     from hrljax.core.types import Learner
-    from hrljax.experiment.reduce import select_cells
 
     what = f"figure '{fig_spec.name}'"
-    cells = [{"label": c.label, "settings": c.settings, "cell": c} for c in grid.cells]
-    chosen = select_cells(cells, grid.columns, fig_spec.where, what)
+    chosen = grid.select(fig_spec.where, what)
     if len(chosen) != 1:
         raise SpecError(f"{what}: where = {fig_spec.where} selects {len(chosen)} cells; it must select exactly one")
-    group = next(g for g in grid.groups if any(c is chosen[0]["cell"] for c in g.cells))
+    group, _ = grid.group_of(chosen[0])
     env = group.classes["env"].build(group.static["env"])  # a backend may be its own class
     learner_cls = group.classes["learner"]
     if not hasattr(env, "render_trajectory"):

@@ -286,9 +286,7 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
         for group, todo in zip(grid.groups, todo_by_group):
             if not todo:
                 continue
-            comps = group.build()
-            trial_fn = comps["trial"].make(comps["env"], comps["learner"], comps.get("advisor"))
-            program = Program(trial_fn, mesh)
+            program = Program(group.trial(), mesh)
             inputs = Inputs(grid, group, todo)
             bar.status(f"compiling program {group.index + 1}/{len(grid.groups)} ({group.describe()})")
             size, nbytes, compile_s = plan_chunk(program, inputs, opts, progress.log)
@@ -330,9 +328,7 @@ def bench_program(spec: ExperimentSpec, runs: int, repeats: int = 1) -> dict[str
     grid = resolve(spec)
     group = grid.groups[0]
     mesh = device_mesh()
-    comps = group.build()
-    trial_fn = comps["trial"].make(comps["env"], comps["learner"], comps.get("advisor"))
-    program = Program(trial_fn, mesh)
+    program = Program(group.trial(), mesh)
     todo = [(i % len(group.cells), i // len(group.cells)) for i in range(runs)]
     inputs = Inputs(grid, group, todo)
     size = round_up(runs, program.n_dev)

@@ -502,7 +502,6 @@ class MjxBagShake(KinematicBagShake):
         """
         mx = self.physics_model(p, h)
         noise = state.noise
-        n = self.obj_body.shape[0]
         m_obj = p["object_mass_g"] * 1e-3
         m_bag = p["bag_mass_g"] * 1e-3
         u, v = knot.knot_frame(p["knot_axis_deg"])

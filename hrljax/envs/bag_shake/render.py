@@ -174,7 +174,7 @@ def main(argv=None):
     from hrljax.envs.bag_shake.kinematic import KinematicBagShake
 
     env = KinematicBagShake.build({"backend": "mjx"})
-    params = {s.name: jnp.asarray(s.to_leaf(s.default)) for s in env.schema if not s.static}
+    params = env.schema.leaves()
     if args.knot_length_mm is not None:
         params["knot_length_mm"] = jnp.float32(args.knot_length_mm)
     actions = [action_index(a) for a in args.actions.split(",")]
