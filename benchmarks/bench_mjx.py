@@ -144,16 +144,19 @@ def main():
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--cpu-threads", type=int, default=os.cpu_count())
     ap.add_argument("--cpu-max-bags", type=int, default=2000)
+    ap.add_argument("--unroll", type=int, default=1, help="env setting mjx_unroll (physics steps per loop iteration)")
+    ap.add_argument("--no-cpu", action="store_true", help="MJX only (a variant measured against a baseline run beside it)")
     ap.add_argument("--out", default="bench_mjx.json")
     args = ap.parse_args()
     runs = [int(x) for x in args.runs.split(",")]
-    env = KinematicBagShake.build({"backend": "mjx"})
+    env = KinematicBagShake.build({"backend": "mjx", "mjx_unroll": args.unroll})
     dev = jax.devices()[0]
     meta = {
         "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}", "jax_devices": len(jax.devices()),
         "jax": jax.__version__, "jaxlib": _jaxlib_version(),
         "mujoco": mujoco.__version__, "cpu": cpu_name(), "cpu_cores": os.cpu_count(),
         "python": platform.python_version(), "mjx_substeps": int(env.static["mjx_substeps"]),
+        "mjx_unroll": args.unroll, "xla_flags": os.environ.get("XLA_FLAGS", ""),
         "actions": args.actions, "platform": platform.platform(),
     }
     try:
@@ -165,7 +168,10 @@ def main():
     rows = []
     for n in runs:
         mj = bench_mjx(env, n, args.actions, args.repeats)
-        cpu = bench_cpu(env, n, args.actions, args.cpu_threads, args.cpu_max_bags)
+        if args.no_cpu:
+            cpu = {"threads": 0, "bags_measured": 0, "physics_steps_per_s": float("nan")}
+        else:
+            cpu = bench_cpu(env, n, args.actions, args.cpu_threads, args.cpu_max_bags)
         row = {"bags": n, "mjx": mj, "cpu_mujoco": cpu, "speedup_physics": mj["physics_steps_per_s"] / cpu["physics_steps_per_s"]}
         rows.append(row)
         print(f"N={n:>6}  MJX compile {mj['compile_s']:6.1f} s  run {mj['run_s']:8.3f} s  "

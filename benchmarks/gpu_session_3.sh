@@ -3,6 +3,10 @@
 #   phase 1: the MJX benchmark and CQ(lambda) vs Q(lambda) at 1000 replicates on MJX (issue 4)
 #   phase 2: q_lambda_bag_shake_mjx at SEEDS (default 256) replicates per cell (issue 4)
 #   phase 3: the Q(lambda) engine benchmark and CQ(lambda) vs Q(lambda), kinematic (issue 2)
+#   phase 4: the MJX benchmark, then the per-step latency of variants that change no result
+#            (mjx_unroll, XLA's command buffers) at 2000 and 32000 bags; the fastest at 2000
+#            is written to /tmp/hrljax_best.sh, which phase 5 sources on the same warm machine
+#   phase 5: CQ(lambda) vs Q(lambda) on MJX, 1000 replicates, one program, fastest variant
 # 2026-12-14 on one H100, with the MJX numerics of that morning (two Newton iterations,
 # table friction): the benchmark 74 s, CQ vs Q on MJX as two programs
 # (cq_lambda_vs_q_lambda --set env.backend=mjx) 383 s, phase 2 190 s, phase 3 85 s.
@@ -18,6 +22,36 @@ case "$phase" in
 3) run 150 python3 -m hrljax.cli bench q_lambda_bag_shake --runs 1,1000,10000,100000,1000000 --numpy-runs 1 \
        --set env.reward_timing=per_reading --out "$OUT/bench_qlambda.jsonl"
    run 60 python3 -m hrljax.cli run cq_lambda_vs_q_lambda --quiet --out gpu_results/cq_lambda_vs_q_lambda ;;
+4) run 150 python3 benchmarks/bench_mjx.py --runs 1,1000,10000,32000 --repeats 1 --out "$OUT/bench_mjx.json"
+   cb=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL
+   mkdir -p /tmp/var
+   variant() {  # name unroll xla_flags
+     XLA_FLAGS="$3" run 100 python3 benchmarks/bench_mjx.py --runs 2000,32000 --actions 10 --repeats 2 \
+       --unroll "$2" --no-cpu --out "/tmp/var/$1.json"
+   }
+   variant default 1 ""
+   variant unroll4 4 ""
+   variant cmdbuf 1 "--xla_gpu_enable_command_buffer=$cb"
+   variant cmdbuf_unroll4 4 "--xla_gpu_enable_command_buffer=$cb"
+   variant unroll16 16 ""
+   python3 - /tmp/var > /tmp/hrljax_best.sh <<'PY'
+import glob, json, sys
+best = ("default", 1, "", 0.0)
+for f in sorted(glob.glob(sys.argv[1] + "/*.json")):
+    try:
+        d = json.load(open(f))
+    except Exception:
+        continue
+    rate = max([r["mjx"]["physics_steps_per_s"] for r in d["rows"] if r["bags"] == 2000], default=0.0)
+    if rate > best[3]:
+        best = (f, d["meta"]["mjx_unroll"], d["meta"]["xla_flags"], rate)
+print(f"# fastest at 2000 bags: {best[0]} ({best[3]:.0f} physics steps/s)")
+print(f"export XLA_FLAGS='{best[2]}' HRLJAX_UNROLL={best[1]}")
+PY
+   cat /tmp/hrljax_best.sh; tar czf "$OUT/variants.tgz" -C /tmp var ;;
+5) source /tmp/hrljax_best.sh 2>/dev/null || export HRLJAX_UNROLL=1; echo "XLA_FLAGS=$XLA_FLAGS unroll $HRLJAX_UNROLL"
+   run 560 python3 -m hrljax.cli run cq_lambda_vs_q_lambda_mjx --quiet --set env.mjx_unroll="$HRLJAX_UNROLL" \
+     --out gpu_results/cq_lambda_vs_q_lambda_mjx ;;
 esac
 } > "$log" 2>&1
 tar czf "$OUT/gpu_results_$phase.tgz" --exclude='runs.parquet' --exclude='done.parquet' gpu_results

@@ -5,7 +5,8 @@ iterations with MuJoCo's default friction: the same episodes (numerics settings 
 choose run keys) must give the same knot openings, registrations and times to empty, and
 nearly the same slip. The argument for why one iteration suffices is in the docstring of
 ``hrljax.envs.bag_shake.mjx``; this checks it on sustained Y shaking, where every knot is
-loaded and most open and empty within the episode.
+loaded and most open and empty within the episode. Unrolling the substep loop
+(``mjx_unroll``, a GPU speed setting) must not change the physics either.
 """
 
 from __future__ import annotations
@@ -56,9 +57,22 @@ def test_one_newton_iteration_frictionless_matches_two_with_friction():
     np.testing.assert_allclose(slip_fast[closed], slip_ref[closed], rtol=2e-3, atol=1e-3)
 
 
+def test_unrolled_substep_loop_is_the_same_physics():
+    """``mjx_unroll`` only regroups the substep loop (3 does not divide the 48 substeps, so
+    the remainder path is taken too): same events, the same physics to rounding."""
+    reg_1, r_1, open_1, out_1, slip_1 = y_shaking({})
+    reg_3, r_3, open_3, out_3, slip_3 = y_shaking({"mjx_unroll": 3})
+    np.testing.assert_array_equal(open_3, open_1)
+    np.testing.assert_array_equal(out_3, out_1)
+    np.testing.assert_array_equal(reg_3, reg_1)
+    np.testing.assert_allclose(r_3, r_1, rtol=1e-6)
+    np.testing.assert_allclose(slip_3, slip_1, rtol=1e-5, atol=1e-5)
+
+
 def test_numerics_settings_do_not_change_run_keys():
     base = resolve(load_spec(tiny())).cells[0]
-    for over in ({"env__substeps": 8}, {"env__mjx_iterations": 3}, {"env__mjx_table_contact": "friction"}):
+    for over in ({"env__substeps": 8}, {"env__mjx_iterations": 3}, {"env__mjx_table_contact": "friction"},
+                 {"env__mjx_unroll": 4}):
         cell = resolve(load_spec(tiny(**over))).cells[0]
         assert cell.key_id == base.key_id, over
         assert cell.settings != base.settings  # the setting did change the cell

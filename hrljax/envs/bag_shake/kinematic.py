@@ -155,6 +155,9 @@ def bag_shake_schema() -> Schema:
                 "exact while the objects are held (see the mjx module docstring)"),
         Int("mjx_ls_iterations", 4, lo=1, hi=100, static=True, keyed=False, source="numerics",
             doc="line-search iterations of the Newton solver (mjx backend)"),
+        Int("mjx_unroll", 1, lo=1, hi=4096, static=True, keyed=False, source="numerics",
+            doc="physics steps per iteration of the compiled substep loop (mjx backend; lax.scan's "
+                "unroll): the same arithmetic, fewer loop iterations on a GPU, longer compiles"),
         Choice("mjx_table_contact", "frictionless", ("frictionless", "friction"), static=True, keyed=False,
                source="numerics", doc="contact of the objects with the table (mjx backend): frictionless "
                "(condim 1; the scale reads only the vertical force) or with MuJoCo's default friction (condim 3)"),

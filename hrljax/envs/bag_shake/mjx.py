@@ -319,6 +319,7 @@ class MjxBagShake(KinematicBagShake):
         super().__init__(static)
         n = int(self.static["n_objects"])
         self.n_sub = int(self.static["mjx_substeps"])
+        self.unroll = int(self.static["mjx_unroll"])
         self.mj_model = load_mj_model(n, self.static["mjx_iterations"], self.static["mjx_ls_iterations"],
                                       self.static["mjx_table_contact"] == "friction")
         mm = self.mj_model
@@ -581,7 +582,7 @@ class MjxBagShake(KinematicBagShake):
 
         # full float32 products on every device: no TF32 in the physics (DESIGN.md sharp edges)
         with jax.default_matmul_precision("highest"):
-            carry, tr = lax.scan(substep, carry0, (ref_pos, ref_vel, ref_acc))
+            carry, tr = lax.scan(substep, carry0, (ref_pos, ref_vel, ref_acc), unroll=self.unroll)
         d, t, slip, opened, open_s, hazard, leave, impulse, reads, last_read, reg, scale_g, reward = carry
         new = state.replace(
             time_s=t, qpos=d.qpos, qvel=d.qvel, qacc_warmstart=d.qacc_warmstart, slip_mm=slip, opened=opened,
