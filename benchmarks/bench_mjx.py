@@ -78,9 +78,32 @@ def mjx_program(env, n, actions):
     return jax.jit(lambda keys: jnp.sum(jax.vmap(episode)(keys)))
 
 
-def bench_mjx(env, n, actions, repeats):
+def physics_program(env, n, actions):
+    """``run(keys) -> sum of qpos``: ``mjx.step`` alone, ``actions * mjx_substeps`` times on n
+    bags (the env's model at the defaults, a 180 mm move's step), without the knot, the
+    scale or the servo reference: the share of the env step that is MuJoCo's."""
+    from mujoco import mjx
+
+    p = env.schema.leaves()
+    mx = env.physics_model(p, 0.33 / env.n_sub)
+    nstep = actions * env.n_sub
+
+    def rollout_one(key):
+        d = env.data0.replace(ctrl=jax.random.uniform(key, (env.mj_model.nu,), minval=-0.01, maxval=0.01))
+
+        def body(d, _):
+            return mjx.step(mx, d), None
+
+        with jax.default_matmul_precision("highest"):
+            d, _ = jax.lax.scan(body, d, None, length=nstep, unroll=env.unroll)
+        return jnp.sum(d.qpos)
+
+    return jax.jit(lambda keys: jnp.sum(jax.vmap(rollout_one)(keys)))
+
+
+def bench_mjx(env, n, actions, repeats, physics_only=False):
     keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.key(0), i))(jnp.arange(n))
-    fn = mjx_program(env, n, actions)
+    fn = (physics_program if physics_only else mjx_program)(env, n, actions)
     t0 = time.perf_counter()
     compiled = fn.lower(keys).compile()
     compile_s = time.perf_counter() - t0
@@ -145,6 +168,7 @@ def main():
     ap.add_argument("--cpu-threads", type=int, default=os.cpu_count())
     ap.add_argument("--cpu-max-bags", type=int, default=2000)
     ap.add_argument("--unroll", type=int, default=1, help="env setting mjx_unroll (physics steps per loop iteration)")
+    ap.add_argument("--physics-only", action="store_true", help="time mjx.step alone (no knot, scale, servo reference)")
     ap.add_argument("--no-cpu", action="store_true", help="MJX only (a variant measured against a baseline run beside it)")
     ap.add_argument("--out", default="bench_mjx.json")
     args = ap.parse_args()
@@ -156,7 +180,7 @@ def main():
         "jax": jax.__version__, "jaxlib": _jaxlib_version(),
         "mujoco": mujoco.__version__, "cpu": cpu_name(), "cpu_cores": os.cpu_count(),
         "python": platform.python_version(), "mjx_substeps": int(env.static["mjx_substeps"]),
-        "mjx_unroll": args.unroll, "xla_flags": os.environ.get("XLA_FLAGS", ""),
+        "mjx_unroll": args.unroll, "physics_only": args.physics_only, "xla_flags": os.environ.get("XLA_FLAGS", ""),
         "actions": args.actions, "platform": platform.platform(),
     }
     try:
@@ -167,7 +191,7 @@ def main():
         meta["mujoco_mjx"] = None
     rows = []
     for n in runs:
-        mj = bench_mjx(env, n, args.actions, args.repeats)
+        mj = bench_mjx(env, n, args.actions, args.repeats, args.physics_only)
         if args.no_cpu:
             cpu = {"threads": 0, "bags_measured": 0, "physics_steps_per_s": float("nan")}
         else:

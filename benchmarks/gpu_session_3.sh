@@ -22,18 +22,19 @@ case "$phase" in
 3) run 150 python3 -m hrljax.cli bench q_lambda_bag_shake --runs 1,1000,10000,100000,1000000 --numpy-runs 1 \
        --set env.reward_timing=per_reading --out "$OUT/bench_qlambda.jsonl"
    run 60 python3 -m hrljax.cli run cq_lambda_vs_q_lambda --quiet --out gpu_results/cq_lambda_vs_q_lambda ;;
-4) run 150 python3 benchmarks/bench_mjx.py --runs 1,1000,10000,32000 --repeats 1 --out "$OUT/bench_mjx.json"
+4) run 140 python3 benchmarks/bench_mjx.py --runs 1,1000,10000,32000 --repeats 1 --out "$OUT/bench_mjx.json"
    cb=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL
    mkdir -p /tmp/var
-   variant() {  # name unroll xla_flags
-     XLA_FLAGS="$3" run 100 python3 benchmarks/bench_mjx.py --runs 2000,32000 --actions 10 --repeats 2 \
-       --unroll "$2" --no-cpu --out "/tmp/var/$1.json"
+   variant() {  # name unroll xla_flags [bench_mjx options]
+     XLA_FLAGS="$3" run 70 python3 benchmarks/bench_mjx.py --runs 2000,32000 --actions 10 --repeats 2 \
+       --unroll "$2" --no-cpu --out "/tmp/var/$1.json" "${@:4}"
    }
    variant default 1 ""
+   variant physics_only 1 "" --physics-only
    variant unroll4 4 ""
    variant cmdbuf 1 "--xla_gpu_enable_command_buffer=$cb"
    variant cmdbuf_unroll4 4 "--xla_gpu_enable_command_buffer=$cb"
-   variant unroll16 16 ""
+   variant unroll8 8 ""
    python3 - /tmp/var > /tmp/hrljax_best.sh <<'PY'
 import glob, json, sys
 best = ("default", 1, "", 0.0)
@@ -43,7 +44,7 @@ for f in sorted(glob.glob(sys.argv[1] + "/*.json")):
     except Exception:
         continue
     rate = max([r["mjx"]["physics_steps_per_s"] for r in d["rows"] if r["bags"] == 2000], default=0.0)
-    if rate > best[3]:
+    if rate > best[3] and not d["meta"].get("physics_only"):
         best = (f, d["meta"]["mjx_unroll"], d["meta"]["xla_flags"], rate)
 print(f"# fastest at 2000 bags: {best[0]} ({best[3]:.0f} physics steps/s)")
 print(f"export XLA_FLAGS='{best[2]}' HRLJAX_UNROLL={best[1]}")
