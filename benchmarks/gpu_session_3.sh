@@ -34,7 +34,6 @@ case "$phase" in
    variant unroll4 4 ""
    variant cmdbuf 1 "--xla_gpu_enable_command_buffer=$cb"
    variant cmdbuf_unroll4 4 "--xla_gpu_enable_command_buffer=$cb"
-   variant unroll8 8 ""
    python3 - /tmp/var > /tmp/hrljax_best.sh <<'PY'
 import glob, json, sys
 best = ("default", 1, "", 0.0)
