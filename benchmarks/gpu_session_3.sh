@@ -4,8 +4,9 @@
 #   phase 2: q_lambda_bag_shake_mjx at SEEDS (default 256) replicates per cell (issue 4)
 #   phase 3: the Q(lambda) engine benchmark and CQ(lambda) vs Q(lambda), kinematic (issue 2)
 #   phase 4: the MJX benchmark, then the per-step latency of variants that change no result
-#            (mjx_unroll, XLA's command buffers) at 2000 and 32000 bags; the fastest at 2000
-#            is written to /tmp/hrljax_best.sh, which phase 5 sources on the same warm machine
+#            (mjx_unroll, XLA's command buffers) at 2000 bags; the fastest is benchmarked again
+#            at 10^4 and 3.2x10^4 bags beside CPU MuJoCo, and written to /tmp/hrljax_best.sh,
+#            which phase 5 sources on the same warm machine
 #   phase 5: CQ(lambda) vs Q(lambda) on MJX, 1000 replicates, one program, fastest variant
 # 2026-12-14 on one H100, with the MJX numerics of that morning (two Newton iterations,
 # table friction): the benchmark 74 s, CQ vs Q on MJX as two programs
@@ -26,7 +27,7 @@ case "$phase" in
    cb=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL
    mkdir -p /tmp/var
    variant() {  # name unroll xla_flags [bench_mjx options]
-     XLA_FLAGS="$3" run 70 python3 benchmarks/bench_mjx.py --runs 2000,32000 --actions 10 --repeats 2 \
+     XLA_FLAGS="$3" run 55 python3 benchmarks/bench_mjx.py --runs 2000 --actions 10 --repeats 2 \
        --unroll "$2" --no-cpu --out "/tmp/var/$1.json" "${@:4}"
    }
    variant default 1 ""
@@ -48,7 +49,11 @@ for f in sorted(glob.glob(sys.argv[1] + "/*.json")):
 print(f"# fastest at 2000 bags: {best[0]} ({best[3]:.0f} physics steps/s)")
 print(f"export XLA_FLAGS='{best[2]}' HRLJAX_UNROLL={best[1]}")
 PY
-   cat /tmp/hrljax_best.sh; tar czf "$OUT/variants.tgz" -C /tmp var ;;
+   cat /tmp/hrljax_best.sh; source /tmp/hrljax_best.sh
+   # the fastest variant where throughput counts, against CPU MuJoCo again in the same process
+   [ "$HRLJAX_UNROLL$XLA_FLAGS" != 1 ] && run 100 python3 benchmarks/bench_mjx.py --runs 10000,32000 --repeats 1 \
+     --unroll "$HRLJAX_UNROLL" --out /tmp/var/best_with_cpu.json
+   tar czf "$OUT/variants.tgz" -C /tmp var ;;
 5) source /tmp/hrljax_best.sh 2>/dev/null || export HRLJAX_UNROLL=1; echo "XLA_FLAGS=$XLA_FLAGS unroll $HRLJAX_UNROLL"
    run 560 python3 -m hrljax.cli run cq_lambda_vs_q_lambda_mjx --quiet --set env.mjx_unroll="$HRLJAX_UNROLL" \
      --out gpu_results/cq_lambda_vs_q_lambda_mjx ;;
