@@ -202,7 +202,7 @@ def object_offsets(n: int) -> np.ndarray:
 
 
 def load_mj_model(n_objects: int = 5, iterations: int = 1, ls_iterations: int = 4,
-                  table_friction: bool = False) -> mujoco.MjModel:
+                  table_friction: bool = False, physics_only: bool = False) -> mujoco.MjModel:
     """The CPU MuJoCo model of ``bag_shake.xml`` with ``n_objects`` objects.
 
     The shipped file holds the paper's five objects; for another count ``mujoco.MjSpec``
@@ -210,7 +210,9 @@ def load_mj_model(n_objects: int = 5, iterations: int = 1, ls_iterations: int = 
     a pair with the table, a hold on the knot) at :func:`object_offsets`. Solver
     iterations and the table contacts' dimension (1, frictionless; 3 with
     ``table_friction``) are written on the model (they are static in MJX) and Euler's
-    implicit joint damping is switched off (see the module docstring).
+    implicit joint damping is switched off (see the module docstring). ``physics_only``
+    leaves out the camera and the light, which only the renderer needs: MJX would
+    otherwise place them at every physics step.
     """
     spec = mujoco.MjSpec.from_file(str(XML_PATH))
     if n_objects != 5:
@@ -231,6 +233,9 @@ def load_mj_model(n_objects: int = 5, iterations: int = 1, ls_iterations: int = 
             eq = spec.add_equality(name=f"hold{k}", type=mujoco.mjtEq.mjEQ_CONNECT,
                                    objtype=mujoco.mjtObj.mjOBJ_BODY, name1=f"obj{k}", name2="bag")
             eq.data = np.zeros_like(eq.data)  # anchor at the object's centre, as in the file
+    if physics_only:
+        for item in list(spec.cameras) + list(spec.lights):
+            spec.delete(item)
     for pair in spec.pairs:
         pair.condim = 3 if table_friction else 1
     spec.option.iterations = int(iterations)
@@ -320,8 +325,9 @@ class MjxBagShake(KinematicBagShake):
         n = int(self.static["n_objects"])
         self.n_sub = int(self.static["mjx_substeps"])
         self.unroll = int(self.static["mjx_unroll"])
-        self.mj_model = load_mj_model(n, self.static["mjx_iterations"], self.static["mjx_ls_iterations"],
-                                      self.static["mjx_table_contact"] == "friction")
+        solver = (n, self.static["mjx_iterations"], self.static["mjx_ls_iterations"],
+                  self.static["mjx_table_contact"] == "friction")
+        self.mj_model = load_mj_model(*solver)  # the CPU model: renders, references, the benchmark's baseline
         mm = self.mj_model
         jid = lambda name: mujoco.mj_name2id(mm, mujoco.mjtObj.mjOBJ_JOINT, name)  # noqa: E731
         bid = lambda name: mujoco.mj_name2id(mm, mujoco.mjtObj.mjOBJ_BODY, name)  # noqa: E731
@@ -336,7 +342,7 @@ class MjxBagShake(KinematicBagShake):
         self.bag_geom, self.knot_geom = gid("bag_film"), gid("knot")
         self.hold_eq = np.array([mujoco.mj_name2id(mm, mujoco.mjtObj.mjOBJ_EQUALITY, f"hold{k}") for k in range(n)])
         self.offsets = object_offsets(n).astype(np.float32)
-        self.mx = mjx.put_model(mm, impl="jax")
+        self.mx = mjx.put_model(load_mj_model(*solver, physics_only=True), impl="jax")
         self.data0 = mjx.make_data(self.mx, impl="jax")
 
     # -- the model for one set of env params ------------------------------------------
