@@ -35,6 +35,7 @@ import numpy as np
 from mujoco import rollout
 
 from hrljax.envs.bag_shake import grid
+from hrljax.core.errors import SpecError
 from hrljax.envs.bag_shake.kinematic import KinematicBagShake
 
 
@@ -167,20 +168,35 @@ def main():
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--cpu-threads", type=int, default=os.cpu_count())
     ap.add_argument("--cpu-max-bags", type=int, default=2000)
-    ap.add_argument("--unroll", type=int, default=1, help="env setting mjx_unroll (physics steps per loop iteration)")
+    ap.add_argument("--set", action="append", default=[], metavar="SETTING=VALUE",
+                    help="a static env setting of the MJX backend, e.g. mjx_unroll=4 (repeatable)")
     ap.add_argument("--physics-only", action="store_true", help="time mjx.step alone (no knot, scale, servo reference)")
     ap.add_argument("--no-cpu", action="store_true", help="MJX only (a variant measured against a baseline run beside it)")
     ap.add_argument("--out", default="bench_mjx.json")
     args = ap.parse_args()
     runs = [int(x) for x in args.runs.split(",")]
-    env = KinematicBagShake.build({"backend": "mjx", "mjx_unroll": args.unroll})
+    env_settings = {}
+    for item in args.set:
+        name, sep, value = item.partition("=")
+        if not sep:
+            ap.error(f"--set {item!r}: expected SETTING=VALUE, e.g. mjx_unroll=4")
+        name, value = name.strip(), value.strip()
+        if name not in KinematicBagShake.schema or not KinematicBagShake.schema[name].static:
+            static = [s.name for s in KinematicBagShake.schema if s.static]
+            ap.error(f"--set {item!r}: {name!r} is not a static setting of bag_shake; those are {static}")
+        try:
+            env_settings[name] = KinematicBagShake.schema[name].check(
+                int(value) if value.lstrip("-").isdigit() else value, f"env.{name}")
+        except SpecError as err:
+            ap.error(f"--set {item!r}: {err}")
+    env = KinematicBagShake.build({"backend": "mjx", **env_settings})
     dev = jax.devices()[0]
     meta = {
         "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}", "jax_devices": len(jax.devices()),
         "jax": jax.__version__, "jaxlib": _jaxlib_version(),
         "mujoco": mujoco.__version__, "cpu": cpu_name(), "cpu_cores": os.cpu_count(),
         "python": platform.python_version(), "mjx_substeps": int(env.static["mjx_substeps"]),
-        "mjx_unroll": args.unroll, "physics_only": args.physics_only, "xla_flags": os.environ.get("XLA_FLAGS", ""),
+        "env_settings": env_settings, "physics_only": args.physics_only, "xla_flags": os.environ.get("XLA_FLAGS", ""),
         "actions": args.actions, "platform": platform.platform(),
     }
     try:

@@ -4,7 +4,7 @@
 #   phase 2: q_lambda_bag_shake_mjx at SEEDS (default 256) replicates per cell (issue 4)
 #   phase 3: the Q(lambda) engine benchmark and CQ(lambda) vs Q(lambda), kinematic (issue 2)
 #   phase 4: the MJX benchmark, then the per-step latency of variants that change no result
-#            (mjx_unroll, XLA's command buffers) at 2000 bags; the fastest is benchmarked again
+#            (mjx_ls_iterations 1, mjx_unroll, XLA's command buffers) at 2000 bags; the fastest is benchmarked again
 #            at 10^4 and 3.2x10^4 bags beside CPU MuJoCo, and written to /tmp/hrljax_best.sh,
 #            which phase 5 sources on the same warm machine
 #   phase 5: CQ(lambda) vs Q(lambda) on MJX, 1000 replicates, one program, fastest variant
@@ -26,18 +26,18 @@ case "$phase" in
 4) run 140 python3 benchmarks/bench_mjx.py --runs 1,1000,10000,32000 --repeats 1 --out "$OUT/bench_mjx.json"
    cb=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL
    mkdir -p /tmp/var
-   variant() {  # name unroll xla_flags [bench_mjx options]
-     XLA_FLAGS="$3" run 55 python3 benchmarks/bench_mjx.py --runs 2000 --actions 10 --repeats 2 \
-       --unroll "$2" --no-cpu --out "/tmp/var/$1.json" "${@:4}"
+   variant() {  # name xla_flags [bench_mjx options: --set SETTING=VALUE ...]
+     XLA_FLAGS="$2" run 55 python3 benchmarks/bench_mjx.py --runs 2000 --actions 10 --repeats 2 \
+       --no-cpu --out "/tmp/var/$1.json" "${@:3}"
    }
-   variant default 1 ""
-   variant physics_only 1 "" --physics-only
-   variant unroll4 4 ""
-   variant cmdbuf 1 "--xla_gpu_enable_command_buffer=$cb"
-   variant cmdbuf_unroll4 4 "--xla_gpu_enable_command_buffer=$cb"
+   variant default ""
+   variant ls1 "" --set mjx_ls_iterations=1
+   variant ls1_unroll4 "" --set mjx_ls_iterations=1 --set mjx_unroll=4
+   variant ls1_cmdbuf "--xla_gpu_enable_command_buffer=$cb" --set mjx_ls_iterations=1
+   variant ls1_cmdbuf_unroll4 "--xla_gpu_enable_command_buffer=$cb" --set mjx_ls_iterations=1 --set mjx_unroll=4
    python3 - /tmp/var > /tmp/hrljax_best.sh <<'PY'
 import glob, json, sys
-best = ("default", 1, "", 0.0)
+best = ("default", {}, "", 0.0)
 for f in sorted(glob.glob(sys.argv[1] + "/*.json")):
     try:
         d = json.load(open(f))
@@ -45,17 +45,18 @@ for f in sorted(glob.glob(sys.argv[1] + "/*.json")):
         continue
     rate = max([r["mjx"]["physics_steps_per_s"] for r in d["rows"] if r["bags"] == 2000], default=0.0)
     if rate > best[3] and not d["meta"].get("physics_only"):
-        best = (f, d["meta"]["mjx_unroll"], d["meta"]["xla_flags"], rate)
+        best = (f, d["meta"]["env_settings"], d["meta"]["xla_flags"], rate)
 print(f"# fastest at 2000 bags: {best[0]} ({best[3]:.0f} physics steps/s)")
-print(f"export XLA_FLAGS='{best[2]}' HRLJAX_UNROLL={best[1]}")
+sets = " ".join(f"{k}={v}" for k, v in best[1].items())
+print(f"export XLA_FLAGS='{best[2]}' HRLJAX_SETS='{sets}'")
 PY
    cat /tmp/hrljax_best.sh; source /tmp/hrljax_best.sh
    # the fastest variant where throughput counts, against CPU MuJoCo again in the same process
-   [ "$HRLJAX_UNROLL$XLA_FLAGS" != 1 ] && run 100 python3 benchmarks/bench_mjx.py --runs 10000,32000 --repeats 1 \
-     --unroll "$HRLJAX_UNROLL" --out /tmp/var/best_with_cpu.json
+   [ -n "${HRLJAX_SETS:-}${XLA_FLAGS:-}" ] && run 100 python3 benchmarks/bench_mjx.py --runs 10000,32000 --repeats 1 \
+     $(for s in ${HRLJAX_SETS:-}; do echo --set "$s"; done) --out /tmp/var/best_with_cpu.json
    tar czf "$OUT/variants.tgz" -C /tmp var ;;
-5) source /tmp/hrljax_best.sh 2>/dev/null || export HRLJAX_UNROLL=1; echo "XLA_FLAGS=$XLA_FLAGS unroll $HRLJAX_UNROLL"
-   run 560 python3 -m hrljax.cli run cq_lambda_vs_q_lambda_mjx --quiet --set env.mjx_unroll="$HRLJAX_UNROLL" \
+5) source /tmp/hrljax_best.sh 2>/dev/null; echo "XLA_FLAGS=${XLA_FLAGS:-} env settings: ${HRLJAX_SETS:-defaults}"
+   run 560 python3 -m hrljax.cli run cq_lambda_vs_q_lambda_mjx --quiet $(for s in ${HRLJAX_SETS:-}; do echo --set "env.$s"; done) \
      --out gpu_results/cq_lambda_vs_q_lambda_mjx ;;
 esac
 } > "$log" 2>&1
