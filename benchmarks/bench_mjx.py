@@ -185,8 +185,10 @@ def main():
             static = [s.name for s in KinematicBagShake.schema if s.static]
             ap.error(f"--set {item!r}: {name!r} is not a static setting of bag_shake; those are {static}")
         try:
-            env_settings[name] = KinematicBagShake.schema[name].check(
-                int(value) if value.lstrip("-").isdigit() else value, f"env.{name}")
+            parsed = {"true": True, "false": False}.get(value.lower(), value)
+            if isinstance(parsed, str) and parsed.lstrip("-").isdigit():
+                parsed = int(parsed)
+            env_settings[name] = KinematicBagShake.schema[name].check(parsed, f"env.{name}")
         except SpecError as err:
             ap.error(f"--set {item!r}: {err}")
     env = KinematicBagShake.build({"backend": "mjx", **env_settings})

@@ -4,7 +4,7 @@
 #   phase 2: q_lambda_bag_shake_mjx at SEEDS (default 256) replicates per cell (issue 4)
 #   phase 3: the Q(lambda) engine benchmark and CQ(lambda) vs Q(lambda), kinematic (issue 2)
 #   phase 4: the MJX benchmark, then the per-step latency of variants that change no result
-#            (mjx_ls_iterations 1, mjx_unroll, XLA's command buffers) at 2000 bags; the fastest is benchmarked again
+#            ("lean": mjx_ls_iterations 1 and no warm start; mjx_unroll; XLA's command buffers) at 2000 bags; the fastest is benchmarked again
 #            at 10^4 and 3.2x10^4 bags beside CPU MuJoCo, and written to /tmp/hrljax_best.sh,
 #            which phase 5 sources on the same warm machine
 #   phase 5: CQ(lambda) vs Q(lambda) on MJX, 1000 replicates, one program, fastest variant
@@ -30,11 +30,12 @@ case "$phase" in
      XLA_FLAGS="$2" run 55 python3 benchmarks/bench_mjx.py --runs 2000 --actions 10 --repeats 2 \
        --no-cpu --out "/tmp/var/$1.json" "${@:3}"
    }
+   lean="--set mjx_ls_iterations=1 --set mjx_warmstart=false"
    variant default ""
-   variant ls1 "" --set mjx_ls_iterations=1
-   variant ls1_unroll4 "" --set mjx_ls_iterations=1 --set mjx_unroll=4
-   variant ls1_cmdbuf "--xla_gpu_enable_command_buffer=$cb" --set mjx_ls_iterations=1
-   variant ls1_cmdbuf_unroll4 "--xla_gpu_enable_command_buffer=$cb" --set mjx_ls_iterations=1 --set mjx_unroll=4
+   variant lean "" $lean
+   variant lean_unroll4 "" $lean --set mjx_unroll=4
+   variant lean_cmdbuf "--xla_gpu_enable_command_buffer=$cb" $lean
+   variant lean_cmdbuf_unroll4 "--xla_gpu_enable_command_buffer=$cb" $lean --set mjx_unroll=4
    python3 - /tmp/var > /tmp/hrljax_best.sh <<'PY'
 import glob, json, sys
 best = ("default", {}, "", 0.0)
@@ -47,7 +48,7 @@ for f in sorted(glob.glob(sys.argv[1] + "/*.json")):
     if rate > best[3] and not d["meta"].get("physics_only"):
         best = (f, d["meta"]["env_settings"], d["meta"]["xla_flags"], rate)
 print(f"# fastest at 2000 bags: {best[0]} ({best[3]:.0f} physics steps/s)")
-sets = " ".join(f"{k}={v}" for k, v in best[1].items())
+sets = " ".join(f"{k}={str(v).lower() if isinstance(v, bool) else v}" for k, v in best[1].items())
 print(f"export XLA_FLAGS='{best[2]}' HRLJAX_SETS='{sets}'")
 PY
    cat /tmp/hrljax_best.sh; source /tmp/hrljax_best.sh

@@ -5,15 +5,18 @@ iterations with MuJoCo's default friction: the same episodes (numerics settings 
 choose run keys) must give the same knot openings, registrations and times to empty, and
 nearly the same slip. The argument for why one iteration suffices is in the docstring of
 ``hrljax.envs.bag_shake.mjx``; this checks it on sustained Y shaking, where every knot is
-loaded and most open and empty within the episode. Unrolling the substep loop
-(``mjx_unroll``, a GPU speed setting) must not change the physics either.
+loaded and most open and empty within the episode. The GPU speed settings (an unrolled
+substep loop, one line-search step, no warm start) must not change the physics either.
 """
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from hrljax.core import keys
 from hrljax.envs.bag_shake import grid
@@ -45,8 +48,13 @@ def y_shaking(static):
     return jax.tree.map(np.asarray, (st.reg_s, reward, opened, out, slip))
 
 
+@functools.lru_cache(maxsize=1)
+def y_shaking_defaults():
+    return y_shaking({})
+
+
 def test_one_newton_iteration_frictionless_matches_two_with_friction():
-    reg_fast, r_fast, open_fast, out_fast, slip_fast = y_shaking({})
+    reg_fast, r_fast, open_fast, out_fast, slip_fast = y_shaking_defaults()
     reg_ref, r_ref, open_ref, out_ref, slip_ref = y_shaking({"mjx_iterations": 2, "mjx_table_contact": "friction"})
     assert open_fast[:, -1].sum() >= RUNS // 2  # the check is about knots that open
     np.testing.assert_array_equal(open_fast, open_ref)  # the knot opens at the same action
@@ -57,22 +65,28 @@ def test_one_newton_iteration_frictionless_matches_two_with_friction():
     np.testing.assert_allclose(slip_fast[closed], slip_ref[closed], rtol=2e-3, atol=1e-3)
 
 
-def test_unrolled_substep_loop_is_the_same_physics():
-    """``mjx_unroll`` only regroups the substep loop (3 does not divide the 48 substeps, so
-    the remainder path is taken too): same events, the same physics to rounding."""
-    reg_1, r_1, open_1, out_1, slip_1 = y_shaking({})
-    reg_3, r_3, open_3, out_3, slip_3 = y_shaking({"mjx_unroll": 3})
-    np.testing.assert_array_equal(open_3, open_1)
-    np.testing.assert_array_equal(out_3, out_1)
-    np.testing.assert_array_equal(reg_3, reg_1)
-    np.testing.assert_allclose(r_3, r_1, rtol=1e-6)
-    np.testing.assert_allclose(slip_3, slip_1, rtol=1e-5, atol=1e-5)
+@pytest.mark.parametrize("static", [
+    {"mjx_unroll": 3},  # regroups the substep loop; 3 does not divide 48, so the remainder path runs too
+    {"mjx_ls_iterations": 1, "mjx_warmstart": False},  # one line-search step, Newton from qacc_smooth
+], ids=["unroll3", "lean_solver"])
+def test_speed_settings_are_the_same_physics(static):
+    """GPU speed settings that must not change the physics: same events, the same slip
+    and reward to rounding. For the lean solver the argument is the module docstring's:
+    while the objects are held the solver's cost is quadratic, and one Newton step with
+    its line search is its minimum from any start."""
+    reg_1, r_1, open_1, out_1, slip_1 = y_shaking_defaults()
+    reg_v, r_v, open_v, out_v, slip_v = y_shaking(static)
+    np.testing.assert_array_equal(open_v, open_1)
+    np.testing.assert_array_equal(out_v, out_1)
+    np.testing.assert_array_equal(reg_v, reg_1)
+    np.testing.assert_allclose(r_v, r_1, rtol=1e-6)
+    np.testing.assert_allclose(slip_v, slip_1, rtol=1e-5, atol=1e-5)
 
 
 def test_numerics_settings_do_not_change_run_keys():
     base = resolve(load_spec(tiny())).cells[0]
     for over in ({"env__substeps": 8}, {"env__mjx_iterations": 3}, {"env__mjx_table_contact": "friction"},
-                 {"env__mjx_unroll": 4}):
+                 {"env__mjx_unroll": 4}, {"env__mjx_ls_iterations": 1}, {"env__mjx_warmstart": False}):
         cell = resolve(load_spec(tiny(**over))).cells[0]
         assert cell.key_id == base.key_id, over
         assert cell.settings != base.settings  # the setting did change the cell

@@ -74,7 +74,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from hrljax.core.numerics import dot3, fsum, norm3
-from hrljax.core.settings import Choice, Float, Int, Schema
+from hrljax.core.settings import Bool, Choice, Float, Int, Schema
 from hrljax.core.types import Env, EnvSpec, MetricSpec
 from hrljax.envs.bag_shake import grid, knot
 
@@ -155,6 +155,10 @@ def bag_shake_schema() -> Schema:
                 "exact while the objects are held (see the mjx module docstring)"),
         Int("mjx_ls_iterations", 4, lo=1, hi=100, static=True, keyed=False, source="numerics",
             doc="line-search iterations of the Newton solver (mjx backend)"),
+        Bool("mjx_warmstart", True, static=True, keyed=False, source="numerics",
+             doc="start the solver from the previous step's accelerations when they are the better "
+                 "guess (mjx backend; MuJoCo's warmstart): one Newton step is exact from any start "
+                 "while the objects are held, and off skips two cost evaluations per physics step"),
         Int("mjx_unroll", 1, lo=1, hi=4096, static=True, keyed=False, source="numerics",
             doc="physics steps per iteration of the compiled substep loop (mjx backend; lax.scan's "
                 "unroll): the same arithmetic, fewer loop iterations on a GPU, longer compiles"),

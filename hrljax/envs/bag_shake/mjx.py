@@ -202,15 +202,17 @@ def object_offsets(n: int) -> np.ndarray:
 
 
 def load_mj_model(n_objects: int = 5, iterations: int = 1, ls_iterations: int = 4,
-                  table_friction: bool = False, physics_only: bool = False) -> mujoco.MjModel:
+                  table_friction: bool = False, warmstart: bool = True,
+                  physics_only: bool = False) -> mujoco.MjModel:
     """The CPU MuJoCo model of ``bag_shake.xml`` with ``n_objects`` objects.
 
     The shipped file holds the paper's five objects; for another count ``mujoco.MjSpec``
     replaces them by ``n_objects`` built the same way (three slide joints, a 6 mm sphere,
     a pair with the table, a hold on the knot) at :func:`object_offsets`. Solver
     iterations and the table contacts' dimension (1, frictionless; 3 with
-    ``table_friction``) are written on the model (they are static in MJX) and Euler's
-    implicit joint damping is switched off (see the module docstring). ``physics_only``
+    ``table_friction``) and the solver's warm start are written on the model (they are
+    static in MJX) and Euler's implicit joint damping is switched off (see the module
+    docstring). ``physics_only``
     leaves out the camera and the light, which only the renderer needs: MJX would
     otherwise place them at every physics step.
     """
@@ -241,6 +243,8 @@ def load_mj_model(n_objects: int = 5, iterations: int = 1, ls_iterations: int = 
     spec.option.iterations = int(iterations)
     spec.option.ls_iterations = int(ls_iterations)
     spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_EULERDAMP
+    if not warmstart:
+        spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_WARMSTART
     return spec.compile()
 
 
@@ -326,7 +330,7 @@ class MjxBagShake(KinematicBagShake):
         self.n_sub = int(self.static["mjx_substeps"])
         self.unroll = int(self.static["mjx_unroll"])
         solver = (n, self.static["mjx_iterations"], self.static["mjx_ls_iterations"],
-                  self.static["mjx_table_contact"] == "friction")
+                  self.static["mjx_table_contact"] == "friction", self.static["mjx_warmstart"])
         self.mj_model = load_mj_model(*solver)  # the CPU model: renders, references, the benchmark's baseline
         mm = self.mj_model
         jid = lambda name: mujoco.mj_name2id(mm, mujoco.mjtObj.mjOBJ_JOINT, name)  # noqa: E731
