@@ -4,7 +4,7 @@
 #   phase 2: q_lambda_bag_shake_mjx at SEEDS (default 256) replicates per cell (issue 4)
 #   phase 3: the Q(lambda) engine benchmark and CQ(lambda) vs Q(lambda), kinematic (issue 2)
 #   phase 4: the MJX benchmark, then the per-step latency of variants that change no result
-#            ("lean": mjx_ls_iterations 1 and no warm start; mjx_unroll; XLA's command buffers) at 2000 bags; the fastest is benchmarked again
+#            (mjx_unroll, XLA's command buffers; and ls4, the line search before 2026-12-16) at 2000 bags; the fastest is benchmarked again
 #            at 10^4 and 3.2x10^4 bags beside CPU MuJoCo, and written to /tmp/hrljax_best.sh,
 #            which phase 5 sources on the same warm machine
 #   phase 5: CQ(lambda) vs Q(lambda) on MJX, 1000 replicates, one program, fastest variant
@@ -30,12 +30,11 @@ case "$phase" in
      XLA_FLAGS="$2" run 55 python3 benchmarks/bench_mjx.py --runs 2000 --actions 10 --repeats 2 \
        --no-cpu --out "/tmp/var/$1.json" "${@:3}"
    }
-   lean="--set mjx_ls_iterations=1 --set mjx_warmstart=false"
    variant default ""
-   variant lean "" $lean
-   variant lean_unroll4 "" $lean --set mjx_unroll=4
-   variant lean_cmdbuf "--xla_gpu_enable_command_buffer=$cb" $lean
-   variant lean_cmdbuf_unroll4 "--xla_gpu_enable_command_buffer=$cb" $lean --set mjx_unroll=4
+   variant ls4 "" --set mjx_ls_iterations=4
+   variant unroll4 "" --set mjx_unroll=4
+   variant cmdbuf "--xla_gpu_enable_command_buffer=$cb"
+   variant cmdbuf_unroll4 "--xla_gpu_enable_command_buffer=$cb" --set mjx_unroll=4
    python3 - /tmp/var > /tmp/hrljax_best.sh <<'PY'
 import glob, json, sys
 best = ("default", {}, "", 0.0)

@@ -60,7 +60,8 @@ def test_mjx_settings_are_checked():
         schema["bag_mass_g"].check(-1.0, "env.bag_mass_g")
     with pytest.raises(SpecError, match="mjx_table_contact"):
         schema["mjx_table_contact"].check("sticky", "env.mjx_table_contact")
-    numerics = ("mjx_substeps", "mjx_iterations", "mjx_ls_iterations", "mjx_table_contact")
+    numerics = ("mjx_substeps", "mjx_iterations", "mjx_ls_iterations", "mjx_warmstart", "mjx_unroll",
+                "mjx_table_contact")
     assert all(schema[n].static and not schema[n].keyed for n in numerics)
     assert not schema["servo_hz"].static and not schema["bag_mass_g"].static
 

@@ -11,13 +11,14 @@
   only contacts are the five explicit object/table pairs, frictionless (condim 1: the
   scale reads only the vertical force; env setting mjx_table_contact); no cylinders; one
   sphere per object; slide joints for the objects (a point mass on a table needs no
-  rotation); Newton solver, one iteration (env setting mjx_iterations, written on the
-  model by the environment). The bag is visual only: it carries no contact.
+  rotation); Newton solver, one iteration with one line-search step, warm-started (env
+  settings mjx_iterations, mjx_ls_iterations, mjx_warmstart, written on the model by the
+  environment). The bag is visual only: it carries no contact.
 -->
 <mujoco model="bag_shake">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.005" integrator="Euler" solver="Newton" iterations="1"
-          ls_iterations="4" cone="pyramidal" gravity="0 0 -9.81"/>
+          ls_iterations="1" cone="pyramidal" gravity="0 0 -9.81"/>
   <size memory="1M"/>
 
   <visual>

@@ -153,12 +153,14 @@ def bag_shake_schema() -> Schema:
         Int("mjx_iterations", 1, lo=1, hi=100, static=True, keyed=False, source="numerics",
             doc="Newton solver iterations per physics step, warm-started (mjx backend); one is "
                 "exact while the objects are held (see the mjx module docstring)"),
-        Int("mjx_ls_iterations", 4, lo=1, hi=100, static=True, keyed=False, source="numerics",
-            doc="line-search iterations of the Newton solver (mjx backend)"),
+        Int("mjx_ls_iterations", 1, lo=1, hi=100, static=True, keyed=False, source="numerics",
+            doc="line-search iterations of the Newton solver (mjx backend); under vmap every one is "
+                "computed, and the first already converges (see the mjx module docstring)"),
         Bool("mjx_warmstart", True, static=True, keyed=False, source="numerics",
              doc="start the solver from the previous step's accelerations when they are the better "
-                 "guess (mjx backend; MuJoCo's warmstart): one Newton step is exact from any start "
-                 "while the objects are held, and off skips two cost evaluations per physics step"),
+                 "guess (mjx backend; MuJoCo's warmstart). Off skips two cost evaluations per physics "
+                 "step and gave the same outcomes in 128 paired episodes, but its one Newton step "
+                 "leaves a float32 residual (constraint force against m (a - g): 4e-6 N, 1e-4 relative)"),
         Int("mjx_unroll", 1, lo=1, hi=4096, static=True, keyed=False, source="numerics",
             doc="physics steps per iteration of the compiled substep loop (mjx backend; lax.scan's "
                 "unroll): the same arithmetic, fewer loop iterations on a GPU, longer compiles"),

@@ -72,9 +72,18 @@ step; semi-implicit Euler (joint damping is explicit: ``eulerdamp`` is off, the 
 damping is far inside its stability bound), Newton solver with ``mjx_iterations`` and
 ``mjx_ls_iterations`` (the model has 20 DOFs and at most 20 constraint rows, 35 with
 table friction; the solver is warm-started from the previous step's acceleration, which
-is part of the state). One Newton iteration (the default) is exact while the objects are
-held: the holds are equality constraints, whose soft-constraint cost is quadratic in the
-accelerations, so Newton's first step with its exact line search is the minimum. Once
+is part of the state, ``mjx_warmstart``). One Newton iteration with one line-search step
+(the defaults) is exact while the objects are held: the holds are equality constraints,
+whose soft-constraint cost is quadratic in the accelerations, so Newton's first step
+with its exact line search is the minimum. Under ``vmap`` MJX computes every
+line-search step (its early exit becomes a select), so MuJoCo's default of four would
+pay three idle ones in every physics step; against four (the default before
+2026-12-16) one gives identical knot openings, successes and times to empty in 128
+paired episodes and identical per-episode metrics in all 800 episodes of
+``cq_lambda_vs_q_lambda_mjx`` on the CPU. Without the warm start (``mjx_warmstart``
+off, two cost evaluations fewer per step) the outcomes were identical too, but Newton's
+one step from the unconstrained acceleration leaves a float32 residual (the holds'
+force differs from ``m (a - g)`` by up to 4e-6 N), so it stays on. Once
 objects land, the table contacts are frictionless by default (``mjx_table_contact``: the
 scale reads only the vertical force, and how a landed object slides is not observed).
 Against two iterations with friction (the defaults before 2026-12-14) this gives the very
@@ -201,7 +210,7 @@ def object_offsets(n: int) -> np.ndarray:
     return np.round(off, 9)
 
 
-def load_mj_model(n_objects: int = 5, iterations: int = 1, ls_iterations: int = 4,
+def load_mj_model(n_objects: int = 5, iterations: int = 1, ls_iterations: int = 1,
                   table_friction: bool = False, warmstart: bool = True,
                   physics_only: bool = False) -> mujoco.MjModel:
     """The CPU MuJoCo model of ``bag_shake.xml`` with ``n_objects`` objects.
