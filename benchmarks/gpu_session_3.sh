@@ -8,6 +8,8 @@
 #            at 10^4 and 3.2x10^4 bags beside CPU MuJoCo, and written to /tmp/hrljax_best.sh,
 #            which phase 5 sources on the same warm machine
 #   phase 5: CQ(lambda) vs Q(lambda) on MJX, 1000 replicates, one program, fastest variant
+#   phase 6: phases 4 and 5 cut to one call: the benchmark (with 2000 bags), command buffers
+#            at 2000 bags, and CQ vs Q on MJX with them if they were 5 % faster, in the time left
 # 2026-12-14 on one H100, with the MJX numerics of that morning (two Newton iterations,
 # table friction): the benchmark 74 s, CQ vs Q on MJX as two programs
 # (cq_lambda_vs_q_lambda --set env.backend=mjx) 383 s, phase 2 190 s, phase 3 85 s.
@@ -57,6 +59,21 @@ PY
    tar czf "$OUT/variants.tgz" -C /tmp var ;;
 5) source /tmp/hrljax_best.sh 2>/dev/null; echo "XLA_FLAGS=${XLA_FLAGS:-} env settings: ${HRLJAX_SETS:-defaults}"
    run 560 python3 -m hrljax.cli run cq_lambda_vs_q_lambda_mjx --quiet $(for s in ${HRLJAX_SETS:-}; do echo --set "env.$s"; done) \
+     --out gpu_results/cq_lambda_vs_q_lambda_mjx ;;
+6) run 130 python3 benchmarks/bench_mjx.py --runs 1,1000,2000,10000,32000 --repeats 1 --out "$OUT/bench_mjx.json"
+   cb=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL
+   XLA_FLAGS="--xla_gpu_enable_command_buffer=$cb" run 50 python3 benchmarks/bench_mjx.py --runs 2000 --actions 20 \
+     --repeats 1 --no-cpu --out "$OUT/bench_mjx_cmdbuf.json"
+   flags=$(python3 -c "
+import json, sys
+def rate(f):
+    try:
+        return max(r['mjx']['physics_steps_per_s'] for r in json.load(open(f))['rows'] if r['bags'] == 2000)
+    except Exception:
+        return 0.0
+print('--xla_gpu_enable_command_buffer=$cb' if rate('$OUT/bench_mjx_cmdbuf.json') > 1.05 * rate('$OUT/bench_mjx.json') else '')")
+   echo "CQ vs Q with XLA_FLAGS='$flags'"
+   XLA_FLAGS="$flags" run $((585 - SECONDS)) python3 -m hrljax.cli run cq_lambda_vs_q_lambda_mjx --quiet \
      --out gpu_results/cq_lambda_vs_q_lambda_mjx ;;
 esac
 } > "$log" 2>&1
