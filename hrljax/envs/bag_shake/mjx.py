@@ -221,9 +221,8 @@ def load_mj_model(n_objects: int = 5, iterations: int = 1, ls_iterations: int = 
     iterations and the table contacts' dimension (1, frictionless; 3 with
     ``table_friction``) and the solver's warm start are written on the model (they are
     static in MJX) and Euler's implicit joint damping is switched off (see the module
-    docstring). ``physics_only``
-    leaves out the camera and the light, which only the renderer needs: MJX would
-    otherwise place them at every physics step.
+    docstring). ``physics_only`` leaves out the camera and the light, which only the
+    renderer needs: MJX would otherwise place them at every physics step.
     """
     spec = mujoco.MjSpec.from_file(str(XML_PATH))
     if n_objects != 5:
