@@ -34,8 +34,8 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from hrljax.envs.bag_shake import grid
 from hrljax.core.errors import SpecError
+from hrljax.envs.bag_shake import grid
 from hrljax.envs.bag_shake.kinematic import KinematicBagShake
 
 
@@ -198,7 +198,8 @@ def main():
         "jax": jax.__version__, "jaxlib": _jaxlib_version(),
         "mujoco": mujoco.__version__, "cpu": cpu_name(), "cpu_cores": os.cpu_count(),
         "python": platform.python_version(), "mjx_substeps": int(env.static["mjx_substeps"]),
-        "env_settings": env_settings, "physics_only": args.physics_only, "xla_flags": os.environ.get("XLA_FLAGS", ""),
+        "env_settings": env_settings, "physics_only": args.physics_only,
+        "numerics": {k: v for k, v in env.static.items() if k.startswith("mjx_")}, "xla_flags": os.environ.get("XLA_FLAGS", ""),
         "actions": args.actions, "platform": platform.platform(),
     }
     try:
