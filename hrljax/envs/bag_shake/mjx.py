@@ -80,7 +80,10 @@ line-search step (its early exit becomes a select), so MuJoCo's default of four 
 pay three idle ones in every physics step; against four (the default before
 2026-12-16) one gives identical knot openings, successes and times to empty in 128
 paired episodes and identical per-episode metrics in all 800 episodes of
-``cq_lambda_vs_q_lambda_mjx`` on the CPU. Without the warm start (``mjx_warmstart``
+``cq_lambda_vs_q_lambda_mjx`` on the CPU; in ``q_lambda_bag_shake_mjx`` (1,200 MJX
+episodes) one episode emptied one scale reading (0.25 s) later, an object landing at a
+reading's edge, and that run's learning took another path in its last five episodes:
+a rounding-level change, of the kind a change of batch size also makes. Without the warm start (``mjx_warmstart``
 off, two cost evaluations fewer per step) the outcomes were identical too, but Newton's
 one step from the unconstrained acceleration leaves a float32 residual (the holds'
 force differs from ``m (a - g)`` by up to 4e-6 N), so it stays on. Once
