@@ -3,10 +3,11 @@
 #   phase 1: the MJX benchmark and CQ(lambda) vs Q(lambda) at 1000 replicates on MJX (issue 4)
 #   phase 2: q_lambda_bag_shake_mjx at SEEDS (default 256) replicates per cell (issue 4)
 #   phase 3: the Q(lambda) engine benchmark and CQ(lambda) vs Q(lambda), kinematic (issue 2)
-#   phase 4: the MJX benchmark, then the per-step latency of variants that change no result
-#            (mjx_unroll, XLA's command buffers; and ls4, the line search before 2026-12-16) at 2000 bags; the fastest is benchmarked again
-#            at 10^4 and 3.2x10^4 bags beside CPU MuJoCo, and written to /tmp/hrljax_best.sh,
-#            which phase 5 sources on the same warm machine
+#   phase 4: the MJX benchmark, then the per-step latency at 2000 bags of variants that
+#            change no result (mjx_unroll, XLA's command buffers; ls4, the line search
+#            before 2026-12-16); the fastest is benchmarked again at 10^4 and 3.2x10^4 bags
+#            beside CPU MuJoCo and written to /tmp/hrljax_best.sh, which phase 5 sources
+#            on the same warm machine
 #   phase 5: CQ(lambda) vs Q(lambda) on MJX, 1000 replicates, one program, fastest variant
 #   phase 6: phases 4 and 5 cut to one call: the benchmark (with 2000 bags), command buffers
 #            at 2000 bags, and CQ vs Q on MJX with them if they were 5 % faster, in the time left
