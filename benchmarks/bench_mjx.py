@@ -37,6 +37,9 @@ from mujoco import rollout
 from hrljax.core.errors import SpecError
 from hrljax.envs.bag_shake import grid
 from hrljax.envs.bag_shake.kinematic import KinematicBagShake
+from hrljax.experiment.spec import parse_value
+
+LONG_MOVE_S = 0.33  # a 180 mm move at the defaults: the physics step of both baselines
 
 
 def cpu_name() -> str:
@@ -86,7 +89,7 @@ def physics_program(env, n, actions):
     from mujoco import mjx
 
     p = env.schema.leaves()
-    mx = env.physics_model(p, 0.33 / env.n_sub)
+    mx = env.physics_model(p, LONG_MOVE_S / env.n_sub)
     nstep = actions * env.n_sub
 
     def rollout_one(key):
@@ -129,14 +132,14 @@ def bench_cpu(env, n, actions, threads, max_bags):
     for k, v in fields.items():
         getattr(m, k)[...] = v
     substeps = int(env.static["mjx_substeps"])
-    h = 0.33 / substeps  # a 180 mm move's physics step at the defaults
+    h = LONG_MOVE_S / substeps
     m.opt.timestep = h
     nb = min(n, max_bags)
     nstep = actions * substeps
     # the servo's open-loop reference: Y3 <-> Y-3, trapezoid at 10 m/s^2 up to 1 m/s, dwell
     t = np.arange(nstep) * h
-    tau = np.mod(t, 0.33)
-    sign = np.where(np.mod(t // 0.33, 2) == 0, 1.0, -1.0)
+    tau = np.mod(t, LONG_MOVE_S)
+    sign = np.where(np.mod(t // LONG_MOVE_S, 2) == 0, 1.0, -1.0)
     s = np.where(tau < 0.1, 5 * tau**2, np.where(tau < 0.18, 0.05 + (tau - 0.1), np.where(tau < 0.28, 0.18 - 5 * (0.28 - tau) ** 2, 0.18)))
     y = sign * (0.09 - s)
     kp = m.actuator_gainprm[0, 0]
@@ -185,10 +188,7 @@ def main():
             static = [s.name for s in KinematicBagShake.schema if s.static]
             ap.error(f"--set {item!r}: {name!r} is not a static setting of bag_shake; those are {static}")
         try:
-            parsed = {"true": True, "false": False}.get(value.lower(), value)
-            if isinstance(parsed, str) and parsed.lstrip("-").isdigit():
-                parsed = int(parsed)
-            env_settings[name] = KinematicBagShake.schema[name].check(parsed, f"env.{name}")
+            env_settings[name] = KinematicBagShake.schema[name].check(parse_value(value), f"env.{name}")
         except SpecError as err:
             ap.error(f"--set {item!r}: {err}")
     env = KinematicBagShake.build({"backend": "mjx", **env_settings})
@@ -197,9 +197,9 @@ def main():
         "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}", "jax_devices": len(jax.devices()),
         "jax": jax.__version__, "jaxlib": _jaxlib_version(),
         "mujoco": mujoco.__version__, "cpu": cpu_name(), "cpu_cores": os.cpu_count(),
-        "python": platform.python_version(), "mjx_substeps": int(env.static["mjx_substeps"]),
-        "env_settings": env_settings, "physics_only": args.physics_only,
-        "numerics": {k: v for k, v in env.static.items() if k.startswith("mjx_")}, "xla_flags": os.environ.get("XLA_FLAGS", ""),
+        "python": platform.python_version(), "env_settings": env_settings, "physics_only": args.physics_only,
+        "numerics": {k: v for k, v in env.static.items() if k.startswith("mjx_")},  # mjx_substeps among them
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),
         "actions": args.actions, "platform": platform.platform(),
     }
     try:
