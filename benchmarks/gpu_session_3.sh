@@ -18,6 +18,21 @@ set -u
 phase=${1:-1}; seeds=${2:-256}
 source benchmarks/gpu_setup.sh
 log="$OUT/log$phase.txt"
+cmdbuf=--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL
+mkdir -p /tmp/var
+variant() {  # NAME XLA_FLAGS [bench_mjx options: --set SETTING=VALUE ...]: one result-preserving variant at 2000 bags
+  XLA_FLAGS="$2" run 55 python3 benchmarks/bench_mjx.py --runs 2000 --actions 10 --repeats 2 \
+    --no-cpu --out "/tmp/var/$1.json" "${@:3}"
+}
+pick_fastest() {  # writes and sources /tmp/hrljax_best.sh (XLA_FLAGS, HRLJAX_SETS), which phase 5 reads
+  python3 benchmarks/fastest_variant.py /tmp/var --bags 2000 > /tmp/hrljax_best.sh
+  cat /tmp/hrljax_best.sh; source /tmp/hrljax_best.sh
+}
+cq_vs_q() {  # LIMIT: CQ(lambda) vs Q(lambda) on MJX, 1000 replicates, one program, with the chosen variant
+  echo "XLA_FLAGS='${XLA_FLAGS:-}' env settings: '${HRLJAX_SETS:-}'"
+  run "$1" python3 -m hrljax.cli run cq_lambda_vs_q_lambda_mjx --quiet \
+    $(for s in ${HRLJAX_SETS:-}; do echo --set "env.$s"; done) --out gpu_results/cq_lambda_vs_q_lambda_mjx
+}
 {
 case "$phase" in
 1) run 170 python3 benchmarks/bench_mjx.py --runs 1,1000,10000,32000 --repeats 1 --out "$OUT/bench_mjx.json"
@@ -27,55 +42,22 @@ case "$phase" in
        --set env.reward_timing=per_reading --out "$OUT/bench_qlambda.jsonl"
    run 60 python3 -m hrljax.cli run cq_lambda_vs_q_lambda --quiet --out gpu_results/cq_lambda_vs_q_lambda ;;
 4) run 140 python3 benchmarks/bench_mjx.py --runs 1,1000,10000,32000 --repeats 1 --out "$OUT/bench_mjx.json"
-   cb=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL
-   mkdir -p /tmp/var
-   variant() {  # name xla_flags [bench_mjx options: --set SETTING=VALUE ...]
-     XLA_FLAGS="$2" run 55 python3 benchmarks/bench_mjx.py --runs 2000 --actions 10 --repeats 2 \
-       --no-cpu --out "/tmp/var/$1.json" "${@:3}"
-   }
    variant default ""
    variant ls4 "" --set mjx_ls_iterations=4
    variant unroll4 "" --set mjx_unroll=4
-   variant cmdbuf "--xla_gpu_enable_command_buffer=$cb"
-   variant cmdbuf_unroll4 "--xla_gpu_enable_command_buffer=$cb" --set mjx_unroll=4
-   python3 - /tmp/var > /tmp/hrljax_best.sh <<'PY'
-import glob, json, sys
-best = ("default", {}, "", 0.0)
-for f in sorted(glob.glob(sys.argv[1] + "/*.json")):
-    try:
-        d = json.load(open(f))
-    except Exception:
-        continue
-    rate = max([r["mjx"]["physics_steps_per_s"] for r in d["rows"] if r["bags"] == 2000], default=0.0)
-    if rate > best[3] and not d["meta"].get("physics_only"):
-        best = (f, d["meta"]["env_settings"], d["meta"]["xla_flags"], rate)
-print(f"# fastest at 2000 bags: {best[0]} ({best[3]:.0f} physics steps/s)")
-sets = " ".join(f"{k}={str(v).lower() if isinstance(v, bool) else v}" for k, v in best[1].items())
-print(f"export XLA_FLAGS='{best[2]}' HRLJAX_SETS='{sets}'")
-PY
-   cat /tmp/hrljax_best.sh; source /tmp/hrljax_best.sh
+   variant cmdbuf "$cmdbuf"
+   variant cmdbuf_unroll4 "$cmdbuf" --set mjx_unroll=4
+   pick_fastest
    # the fastest variant where throughput counts, against CPU MuJoCo again in the same process
-   [ -n "${HRLJAX_SETS:-}${XLA_FLAGS:-}" ] && run 100 python3 benchmarks/bench_mjx.py --runs 10000,32000 --repeats 1 \
-     $(for s in ${HRLJAX_SETS:-}; do echo --set "$s"; done) --out /tmp/var/best_with_cpu.json
+   [ -n "$HRLJAX_SETS$XLA_FLAGS" ] && run 100 python3 benchmarks/bench_mjx.py --runs 10000,32000 --repeats 1 \
+     $(for s in $HRLJAX_SETS; do echo --set "$s"; done) --out /tmp/var/best_with_cpu.json
    tar czf "$OUT/variants.tgz" -C /tmp var ;;
-5) source /tmp/hrljax_best.sh 2>/dev/null; echo "XLA_FLAGS=${XLA_FLAGS:-} env settings: ${HRLJAX_SETS:-defaults}"
-   run 560 python3 -m hrljax.cli run cq_lambda_vs_q_lambda_mjx --quiet $(for s in ${HRLJAX_SETS:-}; do echo --set "env.$s"; done) \
-     --out gpu_results/cq_lambda_vs_q_lambda_mjx ;;
+5) source /tmp/hrljax_best.sh; cq_vs_q 560 ;;
 6) run 130 python3 benchmarks/bench_mjx.py --runs 1,1000,2000,10000,32000 --repeats 1 --out "$OUT/bench_mjx.json"
-   cb=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL
-   XLA_FLAGS="--xla_gpu_enable_command_buffer=$cb" run 50 python3 benchmarks/bench_mjx.py --runs 2000 --actions 20 \
-     --repeats 1 --no-cpu --out "$OUT/bench_mjx_cmdbuf.json"
-   flags=$(python3 -c "
-import json, sys
-def rate(f):
-    try:
-        return max(r['mjx']['physics_steps_per_s'] for r in json.load(open(f))['rows'] if r['bags'] == 2000)
-    except Exception:
-        return 0.0
-print('--xla_gpu_enable_command_buffer=$cb' if rate('$OUT/bench_mjx_cmdbuf.json') > 1.05 * rate('$OUT/bench_mjx.json') else '')")
-   echo "CQ vs Q with XLA_FLAGS='$flags'"
-   XLA_FLAGS="$flags" run $((585 - SECONDS)) python3 -m hrljax.cli run cq_lambda_vs_q_lambda_mjx --quiet \
-     --out gpu_results/cq_lambda_vs_q_lambda_mjx ;;
+   cp "$OUT/bench_mjx.json" /tmp/var/default.json
+   variant cmdbuf "$cmdbuf" --actions 20 --repeats 1  # as the benchmark measured the default
+   pick_fastest
+   cq_vs_q $((585 - SECONDS)) ;;
 esac
 } > "$log" 2>&1
 tar czf "$OUT/gpu_results_$phase.tgz" --exclude='runs.parquet' --exclude='done.parquet' gpu_results
