@@ -2,9 +2,8 @@
 
 One Newton iteration with one line-search step and frictionless table contacts (the
 defaults) against two iterations of four line-search steps with MuJoCo's default
-friction: the same episodes (numerics settings do not
-choose run keys) must give the same knot openings, registrations and times to empty, and
-nearly the same slip. The argument for why one iteration suffices is in the docstring of
+friction: the same episodes (numerics settings do not choose run keys) must give the
+same knot openings, registrations and times to empty, and nearly the same slip. The argument for why one iteration suffices is in the docstring of
 ``hrljax.envs.bag_shake.mjx``; this checks it on sustained Y shaking, where every knot is
 loaded and most open and empty within the episode. Each speed setting alone (an unrolled
 substep loop; four line-search steps; no warm start) must not change the physics either.
