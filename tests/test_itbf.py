@@ -1,0 +1,169 @@
+"""IT_bf and Fuzzy ART against the independent NumPy reference, step by step; the lifelong
+trial's batch invariance, determinism and bad-input errors; the punisher's channels."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from hrljax.advisors.punisher import Conduct, Punisher
+from hrljax.core.errors import SpecError
+from hrljax.envs.wall_follow import WallFollow
+from hrljax.learners import fuzzy_art
+from hrljax.learners.itbf import Itbf, tbf_of
+from hrljax.reference.itbf_numpy import FuzzyArt, ItbfReference
+from hrljax.trials.lifelong import LifelongTrial
+
+
+def clustered_inputs(rng, n, dim, centres=4, spread=0.08):
+    c = rng.uniform(0.1, 0.9, (centres, dim))
+    return np.clip(c[rng.integers(0, centres, n)] + rng.normal(0, spread, (n, dim)), 0, 1).astype(np.float32)
+
+
+def test_fuzzy_art_matches_the_reference_input_by_input():
+    rng = np.random.default_rng(0)
+    xs = clustered_inputs(rng, 300, 6, centres=20)
+    ref = FuzzyArt(capacity=12, rho=0.95, beta=0.1)
+    net = fuzzy_art.empty(12, 12)
+    learn = jax.jit(fuzzy_art.learn)
+    created_any = overflow_any = 0
+    for x in xs:
+        step = learn(net, fuzzy_art.complement_code(jnp.asarray(x)), 0.95, 0.1)
+        before = ref.overflow
+        s, created = ref.present(x)
+        assert (int(step.state), bool(step.created)) == (s, created)
+        assert bool(step.overflow) == (ref.overflow > before)
+        net = step.net
+        created_any += created
+        overflow_any += bool(step.overflow)
+    assert int(net.n) == len(ref.w) == 12 and created_any == 12 and overflow_any > 0  # the test reaches capacity
+    np.testing.assert_allclose(np.asarray(net.w), np.stack(ref.w), atol=1e-5)
+    np.testing.assert_allclose(np.asarray(net.norm), np.stack(ref.w).sum(1), rtol=1e-5)
+
+
+def test_tbf_is_eq_3():
+    assert float(tbf_of(jnp.float32(-0.8), 0.25)) == pytest.approx(-50 * 0.25 * np.log(0.8), rel=1e-6)  # 2.79 s
+
+
+STATIC = {"n_decision": 3, "n_observation": 2, "max_states": 10, "experience_size": 4}
+
+
+def run_both(steps, p_punish, hp_over, seed=0):
+    """The JAX learner and the reference over the same inputs, punishments and draws."""
+    learner = Itbf(STATIC)
+    hp = learner.schema.leaves(**{"transfer_every": 2, "vigilance_lo": 0.8, "vigilance_hi": 0.9, **hp_over})
+    dt, A = 0.3, 5
+    rng = np.random.default_rng(seed)
+    xs = clustered_inputs(rng, steps, 5, centres=6, spread=0.1)
+    punished = rng.random(steps) < p_punish
+    key = jax.random.key(seed)
+    ls = learner.init(key, None, hp, 5)
+    ref = ItbfReference(3, 2, 10, 4, np.asarray(ls.rho), {k: np.asarray(v).item() for k, v in hp.items()}, dt, A)
+    act, reinforce = jax.jit(lambda k, s, x: learner.act(k, s, x, dt, hp, A)), \
+        jax.jit(lambda k, s, r: learner.reinforce(k, s, r, dt, hp))
+    for t in range(steps):
+        k_act, k_rein = jax.random.fold_in(key, 2 * t + 1), jax.random.fold_in(key, 2 * t + 2)
+        k_int, k_q = jax.random.split(k_act)  # the learner's own draws, handed to the reference
+        ends = np.asarray(jax.random.randint(k_int, (5, 2), 0, A))
+        q_new = np.asarray(jax.random.uniform(k_q, (5,), jnp.float32, hp["q_init_lo"], hp["q_init_hi"]))
+        rho_new = float(jax.random.uniform(k_rein, (), jnp.float32, hp["vigilance_lo"], hp["vigilance_hi"]))
+        ls, a, u = act(k_act, ls, jnp.asarray(xs[t]))
+        a_ref, u_ref = ref.act(xs[t], ends, q_new)
+        assert int(a) == a_ref, f"step {t}"
+        assert float(u) == pytest.approx(u_ref, rel=1e-4), f"step {t}"
+        ls = reinforce(k_rein, ls, jnp.bool_(punished[t]))
+        ref.reinforce(bool(punished[t]), rho_new)
+        assert int(ls.m) == len(ref.items)
+        assert list(np.asarray(ls.decision)) == ref.decision
+        for lr in range(5):
+            n = len(ref.nets[lr].w)
+            assert int(ls.n[lr]) == n
+            np.testing.assert_allclose(np.asarray(ls.q[lr, :n]), [ref.q[lr][s] for s in range(n)], atol=2e-6,
+                                       err_msg=f"step {t} policy {lr}")
+            assert list(np.asarray(ls.lo[lr, :n])) == [ref.lo[lr][s] for s in range(n)]
+            assert list(np.asarray(ls.hi[lr, :n])) == [ref.hi[lr][s] for s in range(n)]
+    return ls, ref
+
+
+def test_itbf_matches_the_reference_step_by_step():
+    """Both cases of the algorithm (step 8 with a full experience set, step 9 after a
+    punishment) and the pool transfers, 150 control steps."""
+    ls, ref = run_both(150, 0.12, {})
+    assert ref.transfers >= 2 and int(ls.transfers) == ref.transfers
+    assert np.any(np.asarray(ls.q) > -0.95)  # step 8 raised some values above the initial range
+
+
+def test_itbf_literal_reading_without_observer_evaluation_matches_too():
+    ls, ref = run_both(80, 0.1, {"evaluate_observers": False}, seed=1)
+    assert int(ls.transfers) == ref.transfers
+
+
+def test_vigilance_range_must_be_ordered():
+    with pytest.raises(SpecError, match="learner.vigilance_lo = 0.9 is above learner.vigilance_hi = 0.8"):
+        Itbf.resolve_static({}, {"vigilance_lo": [0.5, 0.9], "vigilance_hi": [0.6, 0.8],
+                                 "q_init_lo": [-1.0, -1.0], "q_init_hi": [-0.9, -0.9]})
+
+
+def test_the_punisher_channels():
+    adv = Punisher()
+    wrong = Conduct(jnp.float32(0.5), jnp.float32(0.0), jnp.bool_(False))  # 0.5 m off the path
+    right = Conduct(jnp.float32(0.1), jnp.float32(0.2), jnp.bool_(False))
+    bump = Conduct(jnp.float32(0.1), jnp.float32(0.2), jnp.bool_(True))
+    keys = jax.random.split(jax.random.key(0), 4000)
+
+    def rate(conduct, **ap):
+        p = adv.schema.leaves(**ap)
+        return float(jnp.mean(jax.vmap(lambda k: adv.advise(k, (), conduct, p)[0])(keys)))
+
+    assert rate(wrong, p_punish=0.7) == pytest.approx(0.7, abs=0.03)
+    assert rate(right, p_punish=1.0) == 0.0
+    assert rate(right, p_false=0.2) == pytest.approx(0.2, abs=0.03)
+    assert rate(bump, p_punish=1.0) == 1.0 and rate(bump, p_punish=1.0, punish_bumps=False) == 0.0
+    assert rate(right, p_punish=1.0, adversarial=True) == 1.0 and rate(wrong, adversarial=True) == 0.0
+
+
+def small_trial(**learner_static):
+    env = WallFollow({"laser_beams": 15})
+    learner = Itbf({"n_decision": 4, "n_observation": 2, "max_states": 24, **learner_static})
+    adv, trial = Punisher(), LifelongTrial({"laps": 2, "unseen_laps": 1})
+    params = {"env": env.schema.leaves(), "learner": learner.schema.leaves(), "advisor": adv.schema.leaves(),
+              "trial": trial.schema.leaves()}
+    return trial.make(env, learner, adv), params
+
+
+def test_lifelong_trial_is_batch_invariant_and_deterministic():
+    fn, params = small_trial()
+    keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.key(7), i))(jnp.arange(3))
+    batch = jax.jit(jax.vmap(fn, in_axes=(0, None)))(keys, params)
+    alone = jax.jit(fn)(keys[1], params)
+    again = jax.jit(jax.vmap(fn, in_axes=(0, None)))(keys, params)
+    for name, v in batch.items():
+        np.testing.assert_array_equal(np.asarray(v[1]), np.asarray(alone[name]), err_msg=name)
+        np.testing.assert_array_equal(np.asarray(v), np.asarray(again[name]), err_msg=name)
+    m = jax.tree.map(np.asarray, batch)
+    assert m["punishments"].shape == (3, 3) and np.all(m["completed"] == 1)
+    np.testing.assert_array_equal(m["unseen"][0], [0, 0, 1])
+    # the per-lap bookkeeping: from-here sums within each map, training/first-lap shares
+    np.testing.assert_array_equal(m["punishments_from_here"][:, 0], m["punishments"][:, 0] + m["punishments"][:, 1])
+    np.testing.assert_array_equal(m["punishments_from_here"][:, 2], m["punishments"][:, 2])
+    np.testing.assert_array_equal(m["punishments_first"][:, 1:], 0)
+    assert np.all(m["punishments"] <= m["errors"])  # p_false = 0: no punishment without an error
+
+
+def test_a_silent_human_gives_no_punishments_and_errors_still_count():
+    fn, params = small_trial()
+    params = dict(params, advisor=Punisher().schema.leaves(p_punish=0.0))
+    m = jax.tree.map(np.asarray, jax.jit(fn)(jax.random.key(3), params))
+    assert np.all(m["punishments"] == 0) and m["errors"].sum() > 0
+
+
+def test_lifelong_trial_refuses_other_components():
+    from hrljax.learners.q_lambda import QLambda
+
+    env, trial = WallFollow({"laser_beams": 15}), LifelongTrial({})
+    with pytest.raises(SpecError, match="use learner.name = 'itbf'"):
+        trial.make(env, QLambda({}), Punisher())
+    with pytest.raises(SpecError, match="advisor.name = 'punisher'"):
+        trial.make(env, Itbf({}), None)
