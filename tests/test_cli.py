@@ -69,9 +69,12 @@ BAD_REPORTING = [
 
 BAD_REPORTING.append(('[[figure]]\nname = "pol"\nkind = "policy"\n',
                       "figure 'pol': env bag_shake (KinematicBagShake) cannot draw a trajectory"))
+BAD_REPORTING.append(('[[figure]]\nname = "course"\nkind = "trajectory"\n',
+                      "figure 'course': env bag_shake cannot draw the course of a run"))
 
 
-@pytest.mark.parametrize("extra,expected", BAD_REPORTING, ids=["ratio", "compare-metrics", "compare-paper", "policy"])
+@pytest.mark.parametrize("extra,expected", BAD_REPORTING,
+                         ids=["ratio", "compare-metrics", "compare-paper", "policy", "trajectory"])
 def test_bad_reporting_is_caught_before_running(extra, expected, tmp_path, capsys):
     f = tmp_path / "bad.toml"
     f.write_text('[env]\nname = "bag_shake"\n[learner]\nname = "q_lambda"\n[trial]\nname = "episodic"\n' + extra)

@@ -10,9 +10,9 @@ import pytest
 from hrljax.core import keys
 from hrljax.experiment import reduce
 from hrljax.experiment.grid import resolve
-from hrljax.experiment.policy import check_policy_figure
+from hrljax.experiment.policy import check_run_figure
 from hrljax.experiment.results import metric_records
-from hrljax.experiment.spec import available_experiments, load_spec
+from hrljax.experiment.spec import RUN_FIGURES, available_experiments, load_spec
 
 
 @pytest.mark.parametrize("name", sorted(available_experiments()))
@@ -23,8 +23,8 @@ def test_experiment_file_resolves_and_reports(name):
     reduce.validate_reporting([m["name"] for m in metric_records(grid)], spec.table, spec.claims, spec.compares,
                               spec.figures)
     for fig in spec.figures:
-        if fig.kind == "policy":
-            check_policy_figure(grid, fig)
+        if fig.kind in RUN_FIGURES:
+            check_run_figure(grid, fig)
 
 
 def _program_and_params(spec, **where):

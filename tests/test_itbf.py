@@ -95,8 +95,9 @@ def test_itbf_matches_the_reference_step_by_step():
     assert np.any(np.asarray(ls.q) > -0.95)  # step 8 raised some values above the initial range
 
 
-def test_itbf_literal_reading_without_observer_evaluation_matches_too():
-    ls, ref = run_both(80, 0.1, {"evaluate_observers": False}, seed=1)
+@pytest.mark.parametrize("reading", [{"evaluate_observers": False}, {"bootstrap": "own"}])
+def test_itbf_other_readings_match_too(reading):
+    ls, ref = run_both(80, 0.1, reading, seed=1)
     assert int(ls.transfers) == ref.transfers
 
 
@@ -108,9 +109,11 @@ def test_vigilance_range_must_be_ordered():
 
 def test_the_punisher_channels():
     adv = Punisher()
-    wrong = Conduct(jnp.float32(0.5), jnp.float32(0.0), jnp.bool_(False))  # 0.5 m off the path
-    right = Conduct(jnp.float32(0.1), jnp.float32(0.2), jnp.bool_(False))
-    bump = Conduct(jnp.float32(0.1), jnp.float32(0.2), jnp.bool_(True))
+    z = jnp.float32(0.0)
+    wrong = Conduct(jnp.float32(0.5), z, jnp.bool_(False), jnp.float32(0.5), z)  # 0.5 m off the path
+    right = Conduct(jnp.float32(0.1), jnp.float32(0.2), jnp.bool_(False), jnp.float32(-0.1), z)
+    bump = Conduct(jnp.float32(0.1), jnp.float32(0.2), jnp.bool_(True), jnp.float32(-0.1), z)
+    drifting = Conduct(jnp.float32(0.1), jnp.float32(0.5), jnp.bool_(False), jnp.float32(-0.1), jnp.float32(-0.07))
     keys = jax.random.split(jax.random.key(0), 4000)
 
     def rate(conduct, **ap):
@@ -122,6 +125,10 @@ def test_the_punisher_channels():
     assert rate(right, p_false=0.2) == pytest.approx(0.2, abs=0.03)
     assert rate(bump, p_punish=1.0) == 1.0 and rate(bump, p_punish=1.0, punish_bumps=False) == 0.0
     assert rate(right, p_punish=1.0, adversarial=True) == 1.0 and rate(wrong, adversarial=True) == 0.0
+    # drifting to the wall at 7 cm/s from 0.1 m inside: off the 0.4 m lane in 5 s, not in 3 s
+    assert rate(drifting, p_punish=1.0) == 0.0
+    assert rate(drifting, p_punish=1.0, anticipation_s=3.0) == 0.0
+    assert rate(drifting, p_punish=1.0, anticipation_s=5.0) == 1.0
 
 
 def small_trial(**learner_static):
@@ -145,9 +152,11 @@ def test_lifelong_trial_is_batch_invariant_and_deterministic():
     m = jax.tree.map(np.asarray, batch)
     assert m["punishments"].shape == (3, 3) and np.all(m["completed"] == 1)
     np.testing.assert_array_equal(m["unseen"][0], [0, 0, 1])
-    # the per-lap bookkeeping: from-here sums within each map, training/first-lap shares
-    np.testing.assert_array_equal(m["punishments_from_here"][:, 0], m["punishments"][:, 0] + m["punishments"][:, 1])
-    np.testing.assert_array_equal(m["punishments_from_here"][:, 2], m["punishments"][:, 2])
+    # the per-lap bookkeeping: clean laps among the training laps only, first-lap shares
+    later = m["punishments"][:, 0] + m["punishments"][:, 1]
+    np.testing.assert_array_equal(m["clean_from_here"][:, 0], later == 0)
+    np.testing.assert_array_equal(m["clean_from_here"][:, 1], m["punishments"][:, 1] == 0)
+    np.testing.assert_array_equal(m["clean_from_here"][:, 2], 0)
     np.testing.assert_array_equal(m["punishments_first"][:, 1:], 0)
     assert np.all(m["punishments"] <= m["errors"])  # p_false = 0: no punishment without an error
 
@@ -167,3 +176,22 @@ def test_lifelong_trial_refuses_other_components():
         trial.make(env, QLambda({}), Punisher())
     with pytest.raises(SpecError, match="advisor.name = 'punisher'"):
         trial.make(env, Itbf({}), None)
+
+
+def test_trace_is_the_same_run_and_draws(tmp_path):
+    """The trace (for the trajectory figure) replays the run's own periods: its punishments
+    per lap are the run's; the environment draws it as a PNG with both maps."""
+    env = WallFollow({"laser_beams": 15})
+    learner = Itbf({"n_decision": 4, "n_observation": 2, "max_states": 24})
+    adv, trial = Punisher(), LifelongTrial({"laps": 1, "unseen_laps": 1})
+    params = {"env": env.schema.leaves(), "learner": learner.schema.leaves(), "advisor": adv.schema.leaves(),
+              "trial": trial.schema.leaves()}
+    key = jax.random.key(5)
+    m = jax.jit(trial.make(env, learner, adv))(key, params)
+    rec = jax.tree.map(np.asarray, jax.jit(trial.make(env, learner, adv, trace_steps=4000))(key, params))
+    live = rec["live"]
+    assert live.sum() == m["steps"].sum() and not live[-1]  # the whole run, and then nothing
+    for lap in (0, 1):
+        assert rec["punished"][live & (rec["lap"] == lap)].sum() == m["punishments"][lap]
+    env.draw_run(tmp_path / "run.png", rec, params["env"], title="test")
+    assert (tmp_path / "run.png").stat().st_size > 10_000

@@ -108,3 +108,15 @@ def test_reference_paths_are_the_maps_inset_by_the_wall_distance():
     np.testing.assert_allclose(np.asarray(a[:n]), [[0.6, 0.6], [6.4, 0.6], [6.4, 4.4], [4.6, 4.4], [4.6, 2.4],
                                                    [0.6, 2.4]], atol=1e-6)
     assert float(length) == pytest.approx(5.8 + 3.8 + 1.8 + 2.0 + 4.0 + 1.8, abs=1e-5)
+
+
+def test_offset_and_drift_are_signed_from_the_path():
+    """On the first lane (y = 0.6, heading +x), 0.2 m to the left of it and turned 30 deg
+    to the left: offset +0.2 m, drift +v sin 30 deg."""
+    s = state_at(3.0, 0.8, math.radians(30.0))
+    s = s.replace(arc=ENV.locate(0, s.pos, P)[1])
+    straight = ENV.spec.num_actions // 2
+    _, s2, _, _, info = ENV.step(None, s, straight, P)
+    v = float(P["speed_m_s"])
+    assert float(info["offset"]) == pytest.approx(float(s2.pos[1]) - 0.6, abs=1e-6)
+    assert float(info["drift"]) == pytest.approx(v * 0.5, rel=1e-5)

@@ -7,7 +7,11 @@ impassive in other scenarios that are very similar" (Sec. II). The simulated hum
 the robot by the environment's reference path (:mod:`hrljax.envs.wall_follow`): the
 robot is *wrong* in a control period when it is more than ``tolerance_m`` from the path,
 heading more than ``max_heading_deg`` away from the path's direction (going the wrong
-way, or turning on the spot), or bumping into a wall (``punish_bumps``). In each period
+way, or turning on the spot), or bumping into a wall (``punish_bumps``). An *anticipating*
+human (``anticipation_s`` > 0) also punishes a robot that is still on the lane but
+drifting so that it will be off it that many seconds ahead: Sec. II, after Thomaz and
+Breazeal (its ref. [5]), notes that "in general humans want to give anticipated
+reinforcements"; 0, the default, judges only what is wrong now. In each period
 the human presses with probability ``p_punish`` when the robot is wrong and
 ``p_false`` when it is right (a slip of attention, a change of mind). After a punishment
 the trial lets the human put the robot back on the path (Sec. II).
@@ -39,6 +43,8 @@ class Conduct(NamedTuple):
     deviation: jax.Array  # m from the reference path
     heading_error: jax.Array  # rad from the path's direction
     bump: jax.Array  # bool
+    offset: jax.Array  # signed m from the path (+ left, away from the wall)
+    drift: jax.Array  # m/s across the path (+ left)
 
 
 def punisher_schema() -> Schema:
@@ -50,6 +56,9 @@ def punisher_schema() -> Schema:
               doc="distance from the reference path beyond which the human considers the robot wrong"),
         Float("max_heading_deg", 90.0, lo=0.0, hi=180.0, unit="deg", source="assumption",
               doc="heading error beyond which the robot is going the wrong way"),
+        Float("anticipation_s", 0.0, lo=0.0, hi=30.0, unit="s", source="IT_bf paper Sec. II, after its ref. [5]",
+              doc="the human also punishes a robot that will be off the path this many seconds ahead "
+                  "at its present drift (0: only what is wrong now)"),
         Bool("punish_bumps", True, source="assumption", doc="a bump into a wall is wrong"),
         Bool("adversarial", False, source="hrljax (advisor variant)",
              doc="press with p_punish when the robot is right and p_false when it is wrong"),
@@ -70,7 +79,8 @@ class Punisher(Advisor):
 
     def wrong(self, conduct: Conduct, ap):
         """Whether the human considers the period wrong (before any randomness)."""
-        off_path = conduct.deviation > ap["tolerance_m"]
+        ahead = jnp.abs(conduct.offset + ap["anticipation_s"] * conduct.drift)
+        off_path = (conduct.deviation > ap["tolerance_m"]) | (ahead > ap["tolerance_m"])
         backwards = conduct.heading_error > jnp.deg2rad(ap["max_heading_deg"])
         return off_path | backwards | (conduct.bump & ap["punish_bumps"])
 

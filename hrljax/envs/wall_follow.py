@@ -42,7 +42,9 @@ robot's progress is the arc length of its nearest path point, tracked within
 mistaken for this one; a lap is one path length of progress.
 
 ``info`` of a step: ``deviation`` (distance from the path, m), ``heading_error`` (rad,
-against the path's direction), ``bump``, ``progress`` (m, since the start on this map) and
+against the path's direction), ``offset`` (signed distance from the path, m, positive to
+the left, away from the wall), ``drift`` (the robot's speed across the path, m/s,
+positive to the left), ``bump``, ``progress`` (m, since the start on this map) and
 ``map`` (0 the training map, 1 the unseen one). The env gives no reward: in IT_bf the
 reinforcement is the human's punishment.
 """
@@ -307,13 +309,15 @@ class WallFollow(Env):
         bump = jnp.min(jnp.where(valid, clearance, jnp.inf)) < params["robot_radius_m"]
         pos = jnp.where(bump, state.pos, target)
         theta = jnp.mod(theta1 + jnp.pi, 2 * jnp.pi) - jnp.pi
-        _, arc, deviation, tangent = self.locate(state.map, pos, params, state.arc)
+        near, arc, deviation, tangent = self.locate(state.map, pos, params, state.arc)
         length = self.path_length(state.map, params)
         delta = jnp.mod(arc - state.arc + 0.5 * length, length) - 0.5 * length
         new = state.replace(pos=pos.astype(jnp.float32), theta=theta.astype(jnp.float32),
                             arc=arc.astype(jnp.float32), progress=(state.progress + delta).astype(jnp.float32))
-        heading_error = jnp.abs(jnp.mod(theta - tangent + jnp.pi, 2 * jnp.pi) - jnp.pi)
-        info = {"deviation": deviation, "heading_error": heading_error, "bump": bump,
+        turned = jnp.mod(theta - tangent + jnp.pi, 2 * jnp.pi) - jnp.pi  # + to the left, away from the wall
+        offset = cross(jnp.stack([jnp.cos(tangent), jnp.sin(tangent)]), pos - near)
+        info = {"deviation": deviation, "heading_error": jnp.abs(turned), "bump": bump,
+                "offset": offset, "drift": v * jnp.sin(turned),
                 "progress": new.progress, "map": state.map, "truncated": jnp.bool_(False)}
         return self.observe(new, params), new, jnp.float32(0.0), jnp.bool_(False), info
 
@@ -335,6 +339,50 @@ class WallFollow(Env):
         new = state.replace(pos=pos.astype(jnp.float32), theta=theta.astype(jnp.float32),
                             arc=arc.astype(jnp.float32), progress=(state.progress + delta).astype(jnp.float32))
         return self.observe(new, params), new
+
+
+    def draw_run(self, path, records, params, title=""):
+        """The course of one learning run (``records`` of the lifelong trial's trace), one
+        panel per map: the walls, the reference path, the robot's path coloured by lap and
+        a circle where each punishment was given (the paper's Figs. 3-5)."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        live = np.asarray(records["live"], bool)
+        x, y = np.asarray(records["x"])[live], np.asarray(records["y"])[live]
+        lap, unseen = np.asarray(records["lap"])[live], np.asarray(records["unseen"])[live]
+        punished = np.asarray(records["punished"], bool)[live]
+        names = (self.static["map"], self.static["unseen_map"])
+        maps = [m for m in (0, 1) if np.any(unseen == m)]
+        fig, axes = plt.subplots(1, len(maps), figsize=(6.5 * len(maps), 5.5), squeeze=False)
+        for ax, m in zip(axes[0], maps):
+            walls = polygon_edges(MAPS[names[m]])
+            for (x0, y0), (x1, y1) in walls:
+                ax.plot([x0, x1], [y0, y1], color="black", lw=2)
+            a, b, _, _ = self.path(m, params)
+            for (x0, y0), (x1, y1) in zip(np.asarray(a), np.asarray(b)):
+                ax.plot([x0, x1], [y0, y1], color="0.75", lw=1, ls="--")
+            here = unseen == m
+            laps = np.unique(lap[here])
+            cmap = plt.get_cmap("viridis", max(len(laps), 2))
+            for i, k in enumerate(laps):
+                sel = here & (lap == k)
+                cut = np.flatnonzero(punished[sel]) + 1  # the human carries the robot: no line
+                ax.plot(np.insert(x[sel], cut, np.nan), np.insert(y[sel], cut, np.nan), color=cmap(i), lw=0.8,
+                        label=f"lap {k + 1}: {int(punished[sel].sum())} punished")
+            hit = here & punished
+            ax.scatter(x[hit], y[hit], s=60, facecolors="none", edgecolors="red", lw=1.2, zorder=5)
+            ax.set_aspect("equal")
+            ax.set_title(f"{names[m]} ({'unseen' if m else 'training'}): red circles = punishments", fontsize=10)
+            ax.legend(fontsize=7, loc="upper right" if m == 0 else "upper center", ncol=2)
+            ax.set_xlabel("x (m)")
+            ax.set_ylabel("y (m)")
+        fig.suptitle(title, fontsize=10)
+        fig.tight_layout()
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
 
 
 def nominal_lap_steps(env: WallFollow, m: int, params) -> int:

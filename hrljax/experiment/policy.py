@@ -1,14 +1,19 @@
-"""Pictures of a learned policy: rerun one run of a results folder and show it acting.
+"""Pictures of one run: rerun it from a results folder and show it acting.
 
 A ``[[figure]]`` with ``kind = "policy"`` names one cell (``where``) and a replicate. The
 run is recomputed from its key and settings (runs are deterministic functions of both,
 so this is the very run in ``runs.parquet``), the final learner state is kept, and the
 greedy policy is rolled out for ``steps`` actions from a fresh episode; the environment
 draws the result (``env.render_trajectory``; the MJX bag uses MuJoCo's renderer where a
-GL context exists, else a matplotlib side view, and says which in the picture).
+GL context exists, else a matplotlib side view, and says which in the picture). A
+``kind = "trajectory"`` figure instead traces the run itself while it learns (the trial's
+``make(..., trace_steps=steps)``) and lets the environment draw it (``env.draw_run``:
+the IT_bf robot's path with the punishments, as in the paper's Figs. 3-5).
 """
 
 from __future__ import annotations
+
+import inspect
 
 import jax
 import jax.numpy as jnp
@@ -23,15 +28,19 @@ def stored_cells(ctx) -> list[Cell]:
     return [Cell(c["index"], c["settings"], c["label"], c["cell_id"], c["key_id"]) for c in ctx.cells]
 
 
-def greedy_actions(ctx, cell_index: int, replicate: int, steps: int):
-    """The components, params and ``steps`` greedy actions of run (cell, replicate)."""
+def run_of(ctx, cell_index: int, replicate: int):
+    """The components, params (one run's) and key of run (cell, replicate) of a results folder."""
     cells = stored_cells(ctx)
     group = next(g for g in make_groups(cells) if any(c.index == cell_index for c in g.cells))
     row = next(i for i, c in enumerate(group.cells) if c.index == cell_index)
-    comps = group.build()
-    env, learner, advisor = comps["env"], comps["learner"], comps.get("advisor")
     params = jax.tree.map(lambda x: jnp.asarray(x[0]), group.stacked_params(np.array([row])))
-    run_key = keys.run_key(ctx.record["seed"], group.cells[row].key_id, replicate)
+    return group.build(), params, keys.run_key(ctx.record["seed"], group.cells[row].key_id, replicate)
+
+
+def greedy_actions(ctx, cell_index: int, replicate: int, steps: int):
+    """The components, params and ``steps`` greedy actions of run (cell, replicate)."""
+    comps, params, run_key = run_of(ctx, cell_index, replicate)
+    env, learner, advisor = comps["env"], comps["learner"], comps.get("advisor")
     trial = comps["trial"].make(env, learner, advisor, return_state=True)
     _, lstate = jax.jit(trial)(run_key, params)
     ep = params["env"]
@@ -47,9 +56,10 @@ def greedy_actions(ctx, cell_index: int, replicate: int, steps: int):
     return env, ep, actions, run_key
 
 
-def check_policy_figure(grid, fig_spec) -> None:
-    """Before anything compiles: the figure selects one cell whose env can draw a trajectory
-    and whose learner can report its greedy policy."""
+def check_run_figure(grid, fig_spec) -> None:
+    """Before anything compiles: the figure selects one cell whose components can draw it
+    (a policy figure: an env that draws a trajectory and a learner with a greedy policy;
+    a trajectory figure: a trial that traces a run and an env that draws the trace)."""
     from hrljax.core.types import Learner
 
     what = f"figure '{fig_spec.name}'"
@@ -58,6 +68,12 @@ def check_policy_figure(grid, fig_spec) -> None:
         raise SpecError(f"{what}: where = {fig_spec.where} selects {len(chosen)} cells; it must select exactly one")
     group, _ = grid.group_of(chosen[0])
     env = group.classes["env"].build(group.static["env"])  # a backend may be its own class
+    if fig_spec.kind == "trajectory":
+        if not hasattr(env, "draw_run"):
+            raise SpecError(f"{what}: env {env.name} cannot draw the course of a run")
+        if "trace_steps" not in inspect.signature(group.classes["trial"].make).parameters:
+            raise SpecError(f"{what}: trial {group.classes['trial'].name} cannot trace a run")
+        return
     learner_cls = group.classes["learner"]
     if not hasattr(env, "render_trajectory"):
         raise SpecError(f"{what}: env {env.name} ({type(env).__name__}) cannot draw a trajectory")
@@ -65,14 +81,24 @@ def check_policy_figure(grid, fig_spec) -> None:
         raise SpecError(f"{what}: learner {learner_cls.name} cannot report a greedy policy")
 
 
-def render_policy(ctx, fig_spec) -> None:
+def render_run_figure(ctx, fig_spec) -> None:
+    """Rerun the figure's run and draw it: its greedy policy after learning (``policy``)
+    or its course while learning, the first ``steps`` steps (``trajectory``)."""
     cells = ctx.select(fig_spec.where, f"figure '{fig_spec.name}'")
     if len(cells) != 1:
         raise SpecError(f"figure '{fig_spec.name}': where = {fig_spec.where} selects {len(cells)} cells; it must "
                         "select exactly one")
     cell = cells[0]
+    label = ", ".join([f"{k}={v}" for k, v in cell["label"].items() if v is not None] +
+                      [f"replicate {fig_spec.replicate}"])
+    if fig_spec.kind == "trajectory":
+        comps, params, run_key = run_of(ctx, cell["index"], fig_spec.replicate)
+        trace = comps["trial"].make(comps["env"], comps["learner"], comps.get("advisor"), trace_steps=fig_spec.steps)
+        records = jax.tree.map(np.asarray, jax.jit(trace)(run_key, params))
+        title = (fig_spec.title or "the run while it learns") + f" ({label})"
+        comps["env"].draw_run(ctx.out / f"{fig_spec.name}.png", records, params["env"], title=title)
+        return
     env, params, actions, run_key = greedy_actions(ctx, cell["index"], fig_spec.replicate, fig_spec.steps)
-    label = ", ".join(f"{k}={v}" for k, v in cell["label"].items() if v is not None)
-    title = (fig_spec.title or "greedy policy after learning") + f" ({label}, replicate {fig_spec.replicate})"
+    title = (fig_spec.title or "greedy policy after learning") + f" ({label})"
     env.render_trajectory(ctx.out / f"{fig_spec.name}.png", params, actions,
                           key=keys.stream(run_key, keys.EVAL), title=title)

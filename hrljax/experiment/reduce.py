@@ -31,7 +31,7 @@ import pandas as pd
 from hrljax.core.errors import ResultsError, SpecError, did_you_mean
 from hrljax.experiment import stats
 from hrljax.experiment.results import SPEC, atomic_write_text, load_done, load_runs
-from hrljax.experiment.spec import Claim, Compare, Figure, TableSpec, parse_reporting
+from hrljax.experiment.spec import RUN_FIGURES, Claim, Compare, Figure, TableSpec, parse_reporting
 
 
 @dataclass
@@ -129,7 +129,7 @@ def validate_reporting(metric_names: list[str], table: TableSpec, claims: list[C
         for m in c.stats:
             need(m, "compare.metrics", pool)
     for f in figures:
-        if f.kind == "policy":
+        if f.kind in RUN_FIGURES:
             continue
         need(f.metric, f"figure '{f.name}'", pool if f.kind == "heatmap" else metrics)
         if f.shade is not None:
@@ -458,10 +458,10 @@ def write_summary(out: Path) -> str:
     for fig in ctx.figures:
         if fig.kind == "heatmap":
             plots.heatmap(ctx, prs, fig, stat_column(ctx, fig.metric, fig.window))
-        elif fig.kind == "policy":
-            from hrljax.experiment.policy import render_policy
+        elif fig.kind in RUN_FIGURES:
+            from hrljax.experiment.policy import render_run_figure
 
-            render_policy(ctx, fig)
+            render_run_figure(ctx, fig)
         else:
             plots.episode_figure(ctx, runs, fig)
     return text

@@ -37,7 +37,7 @@ from hrljax.core.errors import SpecError
 from hrljax.experiment.cache import enable_compilation_cache
 from hrljax.experiment.grid import Grid, Group, resolve
 from hrljax.experiment.results import ResultStore, environment_record, metric_records
-from hrljax.experiment.spec import ExperimentSpec
+from hrljax.experiment.spec import RUN_FIGURES, ExperimentSpec
 
 TARGET_CHUNKS = 8  # aim for this many chunks (progress and resume granularity)
 # but never smaller chunks than this per device. A CPU's time grows with the runs in a
@@ -261,10 +261,10 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
     reduce.validate_reporting([m["name"] for m in metric_records(grid)], spec.table, spec.claims, spec.compares,
                               spec.figures)
     for fig in spec.figures:
-        if fig.kind == "policy":
-            from hrljax.experiment.policy import check_policy_figure
+        if fig.kind in RUN_FIGURES:
+            from hrljax.experiment.policy import check_run_figure
 
-            check_policy_figure(grid, fig)
+            check_run_figure(grid, fig)
     out = Path(opts.out) if opts.out is not None else Path("results") / spec.name
     store = ResultStore(out, grid, fresh=opts.fresh)
     mesh = device_mesh()

@@ -51,7 +51,8 @@ EXPERIMENT_KEYS = {
     "interpretation": "readings of the paper chosen where it is ambiguous",
 }
 WINDOWS = ("all", "last")
-FIGURE_KINDS = ("episodes", "heatmap", "policy")
+FIGURE_KINDS = ("episodes", "heatmap", "policy", "trajectory")
+RUN_FIGURES = ("policy", "trajectory")  # figures that rerun one run instead of reading runs.parquet
 THRESHOLD_OPS = ("above", "at_least", "below", "at_most")
 
 
@@ -106,7 +107,10 @@ class Figure:
     optionally smoothed, with the share of runs in which ``shade`` is non-zero drawn as
     bars behind it. ``kind = "heatmap"``: the mean over runs of ``metric`` (a metric,
     ratio or threshold; over ``window``) on a grid of two columns ``x`` and ``y``, one
-    panel per value of ``facet``, for the cells selected by ``where``.
+    panel per value of ``facet``, for the cells selected by ``where``. ``kind = "policy"``:
+    the greedy policy of one run (``where``, ``replicate``) after learning, ``steps``
+    actions. ``kind = "trajectory"``: that run's own course while it learns, its first
+    ``steps`` steps, drawn by the environment (:mod:`hrljax.experiment.policy`).
     """
 
     name: str
@@ -349,7 +353,7 @@ def _figure(f: dict, i: int) -> Figure:
     kind = f.get("kind", "episodes")
     if kind not in FIGURE_KINDS:
         raise SpecError(f"{where}.kind = {kind!r} must be one of {', '.join(FIGURE_KINDS)}")
-    for key in ("name", "metric") if kind != "policy" else ("name",):
+    for key in ("name", "metric") if kind not in RUN_FIGURES else ("name",):
         if not isinstance(f.get(key), str):
             raise SpecError(f"{where} needs {key} = \"...\"")
     if kind == "heatmap" and not (isinstance(f.get("x"), str) and isinstance(f.get("y"), str)):

@@ -29,7 +29,7 @@ policies). Then, with the human's reinforcement ``r_t`` of the step:
 
 * no punishment and ``m >= M`` (``experience_size``) items (step 8): the oldest item's
   target is made by the backward recursion ``X_{m-1} = u_{m-1}``, ``X_k = lambda1 (X_{k+1}
-  + T) + (1 - lambda1) u_k`` down to ``k = 0``, and ``Q^l(s[0, l]) += beta1 d_l(a[0])
+  + T) + (1 - lambda1) u_{k+1}`` down to ``k = 0``, and ``Q^l(s[0, l]) += beta1 d_l(a[0])
   (-exp(-X_0 / 50T) - Q^l(s[0, l]))`` (step 8b); the item is deleted;
 * a punishment (step 9): ``X_{m-1} = T`` (the punished action's state failed one
   period later, Eq. 4), the same recursion with ``lambda2``, and every item j, oldest
@@ -39,11 +39,15 @@ policies). Then, with the human's reinforcement ``r_t`` of the step:
 Readings of the algorithm as printed (each chosen so that the two cases are the same
 recursion, and stated here because they change numbers):
 
-* Step 4 stores the estimate of the state just stored as ``u[m - 1]``, and step 8 then
-  starts from ``u[m - 1]`` and stops at ``k = 1`` although it updates ``s[0]``; read
-  literally the target of ``s[0]`` would be built from the estimates of ``s[2], ...``. We
-  index ``u`` with its state (``u_k`` is the estimate at ``s[k]``) and run the recursion
-  down to the item being updated, as step 9 does ("for k = m-1, ..., j").
+* Step 4 stores the ensemble's estimate as ``u[m - 1]`` when it stores ``s[m]``, so
+  ``u[k]`` is the estimate at the state *after* ``s[k]``, and the recursion ``X_k = lambda
+  (X_{k+1} + T) + (1 - lambda) u[k]`` mixes the observed chain with the next state's
+  estimate: the usual lambda-return (``bootstrap = "next"``, the default). The printed
+  step 8 starts from ``u[m - 1]``, which does not exist yet when it runs, and stops at
+  ``k = 1`` although it updates ``s[0]``: we start it from the newest item's estimate and
+  run both recursions down to the item being updated, as step 9 does ("for k = m-1, ...,
+  j"). ``bootstrap = "own"`` mixes in item k's own estimate instead, the other way of
+  making the indices agree; in our runs it learns more slowly (``docs/modelling.md``).
 * ``Delta Q^l ... for all l = 1..N``: the decision policies. Observation policies are
   updated the same way (``evaluate_observers``, on by default), so that a policy joining
   the decision pool arrives with an evaluation of its intervals instead of its initial
@@ -68,7 +72,7 @@ from jax import lax
 
 from hrljax.core.errors import SpecError
 from hrljax.core.registry import register
-from hrljax.core.settings import Bool, Float, Int, Prob, Schema
+from hrljax.core.settings import Bool, Choice, Float, Int, Prob, Schema
 from hrljax.core.types import Learner, MetricSpec
 from hrljax.learners import fuzzy_art
 
@@ -83,7 +87,7 @@ def itbf_schema() -> Schema:
             doc="decision policies that vote (N of Eqs. 7-8)"),
         Int("n_observation", 5, lo=0, hi=1000, static=True, source="assumption (not given)",
             doc="observation policies (Sec. IV.C)"),
-        Int("max_states", 200, lo=1, hi=100_000, static=True, source="capacity (DESIGN.md property 3)",
+        Int("max_states", 400, lo=1, hi=100_000, static=True, source="capacity (DESIGN.md property 3)",
             doc="Fuzzy ART states per policy; inputs beyond it are counted as overflow"),
         Int("experience_size", 10, lo=1, hi=10_000, static=True, source="assumption (M is not given)",
             doc="items of the experience set before the oldest is learned from (M, step 8); "
@@ -104,6 +108,9 @@ def itbf_schema() -> Schema:
               doc="highest initial Q of a new state"),
         Int("transfer_every", 10, lo=1, hi=1_000_000, source="assumption ('a certain amount of mistakes')",
             doc="punishments between transfers of an observation policy to the decision pool"),
+        Choice("bootstrap", "next", ("next", "own"), source="reading (module docstring)",
+               doc="whose estimate u_k the Tbf recursion mixes in for item k: the next item's "
+                   "(the printed u[k] of step 4) or item k's own"),
         Bool("evaluate_observers", True, source="reading (module docstring)",
              doc="observation policies' Q is updated like the decision policies'"),
     ))
@@ -133,11 +140,14 @@ def tbf_of(q, dt):
     return -TBF_SCALE * dt * jnp.log(-jnp.minimum(q, Q_CEILING))
 
 
-def tbf_targets(u, m, start, lam, dt):
+def tbf_targets(u, m, start, lam, dt, next_state):
     """f32[M]: ``X_k`` for k < m, by ``X_{m-1} = start``, ``X_k = lam (X_{k+1} + T) + (1 -
-    lam) u_k`` (steps 8a and 9a-i with ``u_k`` the estimate at ``s[k]``); 0 for k >= m."""
+    lam) u_j`` (steps 8a and 9a-i) with ``j = k + 1`` (``next_state``: the estimate of the
+    state that followed) or ``j = k`` (its own); 0 for k >= m."""
+    boot = jnp.where(next_state, jnp.roll(u, -1), u)
+
     def back(x_next, k):
-        x = jnp.where(k == m - 1, start, lam * (x_next + dt) + (1.0 - lam) * u[k])
+        x = jnp.where(k == m - 1, start, lam * (x_next + dt) + (1.0 - lam) * boot[k])
         x = jnp.where(k < m, x, 0.0)
         return x, x
 
@@ -238,11 +248,12 @@ class Itbf(Learner):
         M = ls.exp_u.shape[0]
         scale = TBF_SCALE * dt
         # step 8: no punishment, a full experience set: learn from the oldest item, drop it
-        x_free = tbf_targets(ls.exp_u, ls.m, ls.exp_u[jnp.maximum(ls.m - 1, 0)], hp["lambda1"], dt)
+        nxt = hp["bootstrap"] == 0
+        x_free = tbf_targets(ls.exp_u, ls.m, ls.exp_u[jnp.maximum(ls.m - 1, 0)], hp["lambda1"], dt, nxt)
         full = (ls.m >= M) & ~punished
         q8 = self._learn_item(ls, 0, x_free[0] / scale, hp["beta1"], hp)
         # step 9: a punishment: learn from every item, oldest first, empty the set
-        x_fail = tbf_targets(ls.exp_u, ls.m, dt, hp["lambda2"], dt)
+        x_fail = tbf_targets(ls.exp_u, ls.m, dt, hp["lambda2"], dt, nxt)
 
         def item(q, j):
             q_j = self._learn_item(ls._replace(q=q), j, x_fail[j] / scale, hp["beta2"], hp)
@@ -281,7 +292,7 @@ class Itbf(Learner):
         )
         return ls._replace(**{k: jnp.where(due, v, getattr(ls, k)) for k, v in moved.items()})
 
-    def summary(self, ls: ItbfState):
+    def lap_summary(self, ls: ItbfState):
         """The learner's per-lap metrics (``last`` aggregation)."""
         states = jnp.sum(jnp.where(ls.decision, ls.n, 0)) / jnp.maximum(jnp.sum(ls.decision), 1)
         return {"states": states.astype(jnp.float32), "transfers": ls.transfers.astype(jnp.float32),

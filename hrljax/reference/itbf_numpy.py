@@ -98,7 +98,11 @@ class ItbfReference:
         m = len(self.items)
         x = [0.0] * m
         for k in range(m - 1, -1, -1):
-            x[k] = start if k == m - 1 else lam * (x[k + 1] + self.dt) + (1.0 - lam) * self.items[k][2]
+            if k == m - 1:
+                x[k] = start
+            else:
+                boot = self.items[k + 1][2] if self.hp["bootstrap"] == 0 else self.items[k][2]  # 0: "next"
+                x[k] = lam * (x[k + 1] + self.dt) + (1.0 - lam) * boot
         return x
 
     def learn(self, j, target, rate):

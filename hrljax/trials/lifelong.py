@@ -30,9 +30,9 @@ beside the noisy reinforcement), ``bumps``, ``steps``, ``duration_s``, ``complet
 ``unseen`` (1 on the unseen map), ``deviation`` (mean distance from the path, m),
 ``predicted_tbf_s`` (mean of the ensemble's own Tbf estimate, Eq. 3),
 ``punishments_training`` and ``punishments_first`` (the punishments of this lap if it is
-a training lap / the first lap, for ratios), ``punishments_from_here`` (punishments in
-this and the later laps on the same map: a lap where it is 0 is one after which the
-robot was never punished again), ``punish_rate`` (per minute) and the learner's
+a training lap / the first lap, for ratios), ``clean_from_here`` (1 on a training lap
+from which on, itself included, the robot was never punished again in training; the
+first such lap is the paper's "after N laps ... without errors"), ``punish_rate`` (per minute) and the learner's
 metrics (its Fuzzy ART states, transfers).
 
 Keys: period t uses ``keys.step_key(keys.stream(run_key, S), t)`` for S = ENV, LEARNER,
@@ -69,10 +69,11 @@ TRIAL_METRICS = (
     MetricSpec("predicted_tbf_s", "episode", "mean of the ensemble's estimated time before failure (Eq. 3)", "s", 0),
     MetricSpec("punishments_training", "episode", "punishments if this is a training lap, else 0", "", -1),
     MetricSpec("punishments_first", "episode", "punishments if this is the first lap, else 0", "", -1),
-    MetricSpec("punishments_from_here", "episode", "punishments in this and the later laps on the same map", "", -1),
+    MetricSpec("clean_from_here", "episode",
+               "1 on a training lap after which (itself included) no training lap was punished", "", +1),
     MetricSpec("punish_rate", "episode", "punishments per minute in the lap", "1/min", -1),
 )
-LEARNER_HOOKS = ("act", "reinforce", "summary")
+LEARNER_HOOKS = ("act", "reinforce", "lap_summary")
 ENV_HOOKS = ("relocate", "start", "path_length", "observe")
 
 
@@ -132,25 +133,26 @@ class LifelongTrial(Trial):
 
             ls, action, u = learner.act(k(keys.LEARNER), c.ls, c.obs, dt, lp, num_actions)
             obs, es, _, _, info = env.step(k(keys.ENV), c.es, action, ep)
-            conduct = Conduct(info["deviation"], info["heading_error"], info["bump"])
+            conduct = Conduct(info["deviation"], info["heading_error"], info["bump"], info["offset"], info["drift"])
             punished, _ = advisor.advise(k(keys.ADVISOR), (), conduct, ap)
             wrong = advisor.wrong(conduct, ap)
             ls = learner.reinforce(jax.random.fold_in(k(keys.LEARNER), 1), ls, punished, dt, lp)
+            where = es.pos  # where the period ended (and the punishment was given)
             obs, es = tree_where(punished, env.relocate(jax.random.fold_in(k(keys.ENV), 1), es, ep), (obs, es))
             here = jnp.arange(n_laps) == c.lap
             values = {"punishments": punished, "errors": wrong, "bumps": info["bump"], "steps": True,
                       "deviation": info["deviation"], "predicted_tbf_s": u}
             sums = {name: c.sums[name] + here * jnp.asarray(values[name], jnp.float32) for name in SUMS}
             done = es.progress >= (c.laps_on_map + 1) * env.path_length(es.map, ep)
-            summary = {name: jnp.where(here & done, v, c.summary[name]) for name, v in learner.summary(ls).items()}
+            summary = {name: jnp.where(here & done, v, c.summary[name]) for name, v in learner.lap_summary(ls).items()}
             lap = c.lap + done
+            record = {"x": where[0], "y": where[1], "punished": punished, "unseen": es.map, "lap": c.lap,
+                      "progress": es.progress}
             release = done & (lap == n_train) & (n_unseen > 0)
             start = env.start(keys.step_key(keys.stream(run_key, keys.EVAL), c.t), 1, ep)
             obs, es = tree_where(release, start, (obs, es))
             carry = Carry(c.t + 1, lap, jnp.where(release, 0, c.laps_on_map + done), obs, es, ls, sums, summary,
                           c.completed | (here & done))
-            record = {"x": es.pos[0], "y": es.pos[1], "punished": punished, "unseen": es.map, "lap": c.lap,
-                      "progress": es.progress}
             return carry, record
 
         def first(run_key, p):
@@ -158,7 +160,7 @@ class LifelongTrial(Trial):
             obs, es = env.reset(keys.stream(run_key, keys.ENV), ep)
             ls = learner.init(keys.stream(run_key, keys.INIT), env.spec, lp, env.obs_size)
             zeros = jnp.zeros(n_laps, jnp.float32)
-            summary = {name: zeros for name in learner.summary(ls)}
+            summary = {name: zeros for name in learner.lap_summary(ls)}
             return Carry(jnp.int32(0), jnp.int32(0), jnp.int32(0), obs, es, ls, {n: zeros for n in SUMS},
                          summary, jnp.zeros(n_laps, bool))
 
@@ -185,7 +187,7 @@ class LifelongTrial(Trial):
             cap = budget(p)
             c = lax.while_loop(lambda c: (c.lap < n_laps) & (c.t < cap), lambda c: body(run_key, p, c)[0],
                                first(run_key, p))
-            final = learner.summary(c.ls)
+            final = learner.lap_summary(c.ls)
             summary = {name: jnp.where(c.completed, v, final[name]) for name, v in c.summary.items()}
             metrics = self.lap_metrics(c.sums, c.completed, p["env"]["control_period_s"], n_train)
             metrics = {**metrics, **summary}
@@ -204,9 +206,7 @@ class LifelongTrial(Trial):
         training = lap < n_train
         pun = sums["punishments"]
 
-        def from_here(mask):  # reverse cumulative sum within the laps of one map
-            x = jnp.where(mask, pun, 0.0)
-            return jnp.where(mask, jnp.cumsum(x[::-1])[::-1], 0.0)
+        later = jnp.cumsum(jnp.where(training, pun, 0.0)[::-1])[::-1]  # this and the later training laps
 
         return {
             "punishments": pun, "errors": sums["errors"], "bumps": sums["bumps"], "steps": steps,
@@ -216,6 +216,6 @@ class LifelongTrial(Trial):
             "predicted_tbf_s": sums["predicted_tbf_s"] / jnp.maximum(steps, 1.0),
             "punishments_training": jnp.where(training, pun, 0.0),
             "punishments_first": jnp.where(lap == 0, pun, 0.0),
-            "punishments_from_here": from_here(training) + from_here(~training),
+            "clean_from_here": (training & (later == 0)).astype(jnp.float32),
             "punish_rate": pun / jnp.maximum(duration / 60.0, 1e-9),
         }
