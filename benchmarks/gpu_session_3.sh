@@ -11,6 +11,8 @@
 #   phase 5: CQ(lambda) vs Q(lambda) on MJX, 1000 replicates, one program, fastest variant
 #   phase 6: phases 4 and 5 cut to one call: the benchmark (with 2000 bags), command buffers
 #            at 2000 bags, and CQ vs Q on MJX with them if they were 5 % faster, in the time left
+#   phase 7: IT_bf wall following at its GPU replicates (1000 robots), then the four kinds of
+#            human (256 each) in the time left (REPRODUCE.md section 4)
 # 2026-12-14 on one H100, with the MJX numerics of that morning (two Newton iterations,
 # table friction): the benchmark 74 s, CQ vs Q on MJX as two programs
 # (cq_lambda_vs_q_lambda --set env.backend=mjx) 383 s, phase 2 190 s, phase 3 85 s.
@@ -53,6 +55,8 @@ case "$phase" in
      $(for s in $HRLJAX_SETS; do echo --set "$s"; done) --out /tmp/var/best_with_cpu.json
    tar czf "$OUT/variants.tgz" -C /tmp var ;;
 5) source /tmp/hrljax_best.sh; cq_vs_q 560 ;;
+7) run 300 python3 -m hrljax.cli run itbf_wall_following --quiet --out gpu_results/itbf_wall_following
+   run $((585 - SECONDS)) python3 -m hrljax.cli run itbf_human_kinds --quiet --out gpu_results/itbf_human_kinds ;;
 6) run 130 python3 benchmarks/bench_mjx.py --runs 1,1000,2000,10000,32000 --repeats 1 --out "$OUT/bench_mjx.json"
    cp "$OUT/bench_mjx.json" /tmp/var/default.json
    variant cmdbuf "$cmdbuf" --actions 20 --repeats 1  # as the benchmark measured the default

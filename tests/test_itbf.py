@@ -195,3 +195,19 @@ def test_trace_is_the_same_run_and_draws(tmp_path):
         assert rec["punished"][live & (rec["lap"] == lap)].sum() == m["punishments"][lap]
     env.draw_run(tmp_path / "run.png", rec, params["env"], title="test")
     assert (tmp_path / "run.png").stat().st_size > 10_000
+
+
+def test_the_experiment_runs_end_to_end_from_the_command_line(tmp_path):
+    """itbf_wall_following, shrunk (15 beams, a small ensemble, one lap of each map): the
+    table with the paper's numbers, the per-lap figures and the trajectory figure."""
+    from hrljax.cli import main
+
+    out = tmp_path / "itbf"
+    small = ["env.laser_beams=15", "learner.n_decision=4", "learner.n_observation=2", "learner.max_states=24",
+             "trial.laps=1", "trial.unseen_laps=1"]
+    args = ["run", "itbf_wall_following", "--quiet", "--seeds", "2", "--out", str(out)]
+    assert main(args + [a for s in small for a in ("--set", s)]) == 0
+    text = (out / "summary.md").read_text()
+    assert "laps in the hall before it performs without errors" in text and "| 7.00 |" in text
+    for name in ("trajectory.png", "punishments_per_lap.png", "predicted_tbf.png"):
+        assert (out / name).stat().st_size > 10_000, name

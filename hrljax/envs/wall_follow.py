@@ -34,8 +34,9 @@ The reference path: the polygon inset by ``wall_distance_m`` (each vertex moved 
 n2), n1 and n2 the inward normals of its two edges, exact for orthogonal polygons), i.e.
 where a person expects a robot following the right wall to drive. It is what the
 simulated human judges by (:class:`~hrljax.advisors.punisher.Punisher`), where the human
-puts the robot after a punishment (``relocate``: the nearest point of the path, heading
-along it, Sec. II: the user moves the robot "a short distance to place it in a new
+puts the robot after a punishment (``relocate``: by the nearest point of the path,
+heading along it, scattered by ``place_noise_m`` and ``place_noise_deg`` as a hand places
+a robot; Sec. II: the user moves the robot "a short distance to place it in a new
 position, where user considers that the robot is safe"), and how laps are counted: the
 robot's progress is the arc length of its nearest path point, tracked within
 ``track_window_m`` of the previous one so that the lane of a corridor's far side is not
