@@ -121,10 +121,6 @@ class Oracle(Advisor):
     schema = oracle_schema()
     summary = "simulated human over MINT-RL's channels, with B-Pref irrationalities"
 
-    def init(self, key, ap):
-        del key, ap
-        return ()
-
     def advise(self, key, astate, context, ap):
         """The contract's entry: a :class:`BeforeAction` gets an :class:`Advice`, an
         :class:`AfterAction` a :class:`Response`."""

@@ -73,10 +73,6 @@ class Punisher(Advisor):
     schema = punisher_schema()
     summary = "IT_bf's human observer: punishes wrong wall following with given probabilities"
 
-    def init(self, key, ap):
-        del key, ap
-        return ()
-
     def wrong(self, conduct: Conduct, ap):
         """Whether the human considers the period wrong (before any randomness)."""
         ahead = jnp.abs(conduct.offset + ap["anticipation_s"] * conduct.drift)

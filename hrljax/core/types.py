@@ -173,6 +173,11 @@ class Learner(Component):
 class Advisor(Component):
     kind = "advisor"
 
+    def init(self, key, aparams):
+        """The advisor's state; a stateless advisor (the default) keeps none."""
+        del key, aparams
+        return ()
+
 
 class Trial(Component, abc.ABC):
     kind = "trial"

@@ -97,7 +97,7 @@ def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
     smooth = f", exponentially smoothed ({fig_spec.smoothing:g})" if fig_spec.smoothing is not None else ""
     ax.set_title((fig_spec.title or fig_spec.metric) + f"\nmean and {band}{smooth}, "
                  f"{ctx.record['replicates']} runs per cell", fontsize=9)
-    ax.set_xlabel("episode")
+    ax.set_xlabel(fig_spec.xlabel)
     ax.set_ylabel(fig_spec.ylabel or fig_spec.metric)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")

@@ -122,6 +122,7 @@ class Figure:
     shade: str | None = None
     where: dict[str, Any] = field(default_factory=dict)
     ylabel: str = ""
+    xlabel: str = "episode"  # what an episode is called (the IT_bf trial's episodes are laps)
     x: str = ""
     y: str = ""
     facet: str = ""
@@ -349,7 +350,7 @@ def parse_reporting(raw: dict[str, Any]) -> tuple[TableSpec, list[Claim], list[C
 def _figure(f: dict, i: int) -> Figure:
     where = f"figure[{i}]"
     _allowed_keys(f, ("name", "metric", "title", "kind", "smoothing", "band", "shade", "where", "ylabel",
-                      "x", "y", "facet", "window", "replicate", "steps"), where)
+                      "xlabel", "x", "y", "facet", "window", "replicate", "steps"), where)
     kind = f.get("kind", "episodes")
     if kind not in FIGURE_KINDS:
         raise SpecError(f"{where}.kind = {kind!r} must be one of {', '.join(FIGURE_KINDS)}")
@@ -368,7 +369,8 @@ def _figure(f: dict, i: int) -> Figure:
     if band not in ("ci", "sd"):
         raise SpecError(f"{where}.band = {band!r} must be 'ci' or 'sd'")
     return Figure(f["name"], f.get("metric", ""), f.get("title", ""), kind, smoothing, band, f.get("shade"),
-                  f.get("where", {}), f.get("ylabel", ""), f.get("x", ""), f.get("y", ""), f.get("facet", ""), window,
+                  f.get("where", {}), f.get("ylabel", ""), _str(f.get("xlabel", "episode"), f"{where}.xlabel"),
+                  f.get("x", ""), f.get("y", ""), f.get("facet", ""), window,
                   _int(f.get("replicate", 0), f"{where}.replicate", lo=0), _int(f.get("steps", 12), f"{where}.steps", lo=1))
 
 
