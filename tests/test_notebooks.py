@@ -57,3 +57,14 @@ def test_mint_notebook(tmp_path):
     tiny_run("mint_sorting_feedback", tmp_path / "mint_sorting_feedback", "trial.episodes=6", "trial.n_eval=2")
     nb = execute("mint.ipynb", {"HRLJAX_MINT_RESULTS": str(tmp_path)})
     assert images(nb) >= 1
+
+
+@pytest.mark.slow
+def test_itbf_notebook(tmp_path):
+    small = ["env.laser_beams=15", "learner.n_decision=4", "learner.n_observation=2", "learner.max_states=24",
+             "trial.laps=2", "trial.unseen_laps=1"]
+    tiny_run("itbf_wall_following", tmp_path / "itbf", *small)
+    tiny_run("itbf_human_kinds", tmp_path / "humans", *small, seeds=1)
+    nb = execute("itbf.ipynb", {"HRLJAX_ITBF_RESULTS": str(tmp_path / "itbf"),
+                                "HRLJAX_ITBF_HUMANS_RESULTS": str(tmp_path / "humans")})
+    assert images(nb) >= 2
