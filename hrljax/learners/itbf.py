@@ -47,7 +47,8 @@ recursion, and stated here because they change numbers):
   ``k = 1`` although it updates ``s[0]``: we start it from the newest item's estimate and
   run both recursions down to the item being updated, as step 9 does ("for k = m-1, ...,
   j"). ``bootstrap = "own"`` mixes in item k's own estimate instead, the other way of
-  making the indices agree; in our runs it learns more slowly (``docs/modelling.md``).
+  making the indices agree; in our runs the two learn alike within their intervals
+  (``experiments/itbf_readings.toml``, ``docs/modelling.md``).
 * ``Delta Q^l ... for all l = 1..N``: the decision policies. Observation policies are
   updated the same way (``evaluate_observers``, on by default), so that a policy joining
   the decision pool arrives with an evaluation of its intervals instead of its initial
