@@ -211,3 +211,15 @@ def test_the_experiment_runs_end_to_end_from_the_command_line(tmp_path):
     assert "laps in the hall before it performs without errors" in text and "| 7.00 |" in text
     for name in ("trajectory.png", "punishments_per_lap.png", "predicted_tbf.png"):
         assert (out / name).stat().st_size > 10_000, name
+
+
+def test_bad_settings_are_named_before_anything_compiles(tmp_path, capsys):
+    from hrljax.cli import main
+
+    for setting, expected in [("learner.vigilance_lo=0.99", "learner.vigilance_lo = 0.99 is above"),
+                              ("advisor.p_punish=1.5", "advisor.p_punish must be a number in [0, 1]"),
+                              ("trial.laps=0", "trial.laps")]:
+        assert main(["run", "itbf_wall_following", "--quiet", "--set", setting, "--out", str(tmp_path / "o")]) == 2
+        err = capsys.readouterr().err
+        assert expected in err and "Traceback" not in err, err
+    assert not (tmp_path / "o").exists()
