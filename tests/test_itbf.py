@@ -131,9 +131,9 @@ def test_the_punisher_channels():
     assert rate(drifting, p_punish=1.0, anticipation_s=5.0) == 1.0
 
 
-def small_trial(**learner_static):
+def small_trial():
     env = WallFollow({"laser_beams": 15})
-    learner = Itbf({"n_decision": 4, "n_observation": 2, "max_states": 24, **learner_static})
+    learner = Itbf({"n_decision": 4, "n_observation": 2, "max_states": 24})
     adv, trial = Punisher(), LifelongTrial({"laps": 2, "unseen_laps": 1})
     params = {"env": env.schema.leaves(), "learner": learner.schema.leaves(), "advisor": adv.schema.leaves(),
               "trial": trial.schema.leaves()}
