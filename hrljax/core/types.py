@@ -181,6 +181,7 @@ class Advisor(Component):
 
 class Trial(Component, abc.ABC):
     kind = "trial"
+    traces: ClassVar[bool] = False  # make(..., trace_steps=N) records a run's course (trajectory figures)
 
     @abc.abstractmethod
     def metric_specs(self, env: Env, learner: Learner) -> tuple[MetricSpec, ...]: ...

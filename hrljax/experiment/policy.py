@@ -13,8 +13,6 @@ the IT_bf robot's path with the punishments, as in the paper's Figs. 3-5).
 
 from __future__ import annotations
 
-import inspect
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -71,7 +69,7 @@ def check_run_figure(grid, fig_spec) -> None:
     if fig_spec.kind == "trajectory":
         if not hasattr(env, "draw_run"):
             raise SpecError(f"{what}: env {env.name} cannot draw the course of a run")
-        if "trace_steps" not in inspect.signature(group.classes["trial"].make).parameters:
+        if not group.classes["trial"].traces:
             raise SpecError(f"{what}: trial {group.classes['trial'].name} cannot trace a run")
         return
     learner_cls = group.classes["learner"]

@@ -93,6 +93,7 @@ class Carry(NamedTuple):
 class LifelongTrial(Trial):
     name = "lifelong"
     uses_advisor = True
+    traces = True
     schema = Schema((
         Int("laps", 8, lo=1, hi=10_000, static=True, source="IT_bf paper Fig. 3 (errors end after about 6 laps)",
             doc="laps of the training map"),
@@ -132,13 +133,15 @@ class LifelongTrial(Trial):
                 return keys.step_key(keys.stream(run_key, stream), c.t)
 
             ls, action, u = learner.act(k(keys.LEARNER), c.ls, c.obs, dt, lp, num_actions)
-            obs, es, _, _, info = env.step(k(keys.ENV), c.es, action, ep)
+            # the observations step, relocate and start make are dropped (XLA removes them):
+            # the ray casts run once, below, for wherever the robot ends the period
+            _, es, _, _, info = env.step(k(keys.ENV), c.es, action, ep)
             conduct = Conduct(info["deviation"], info["heading_error"], info["bump"], info["offset"], info["drift"])
             punished, _ = advisor.advise(k(keys.ADVISOR), (), conduct, ap)
             wrong = advisor.wrong(conduct, ap)
             ls = learner.reinforce(jax.random.fold_in(k(keys.LEARNER), 1), ls, punished, dt, lp)
             where = es.pos  # where the period ended (and the punishment was given)
-            obs, es = tree_where(punished, env.relocate(jax.random.fold_in(k(keys.ENV), 1), es, ep), (obs, es))
+            es = tree_where(punished, env.relocate(jax.random.fold_in(k(keys.ENV), 1), es, ep)[1], es)
             here = jnp.arange(n_laps) == c.lap
             values = {"punishments": punished, "errors": wrong, "bumps": info["bump"], "steps": True,
                       "deviation": info["deviation"], "predicted_tbf_s": u}
@@ -149,8 +152,9 @@ class LifelongTrial(Trial):
             record = {"x": where[0], "y": where[1], "punished": punished, "unseen": es.map, "lap": c.lap,
                       "progress": es.progress}
             release = done & (lap == n_train) & (n_unseen > 0)
-            start = env.start(keys.step_key(keys.stream(run_key, keys.EVAL), c.t), 1, ep)
-            obs, es = tree_where(release, start, (obs, es))
+            start = env.start(keys.step_key(keys.stream(run_key, keys.EVAL), c.t), 1, ep)[1]
+            es = tree_where(release, start, es)
+            obs = env.observe(es, ep)
             carry = Carry(c.t + 1, lap, jnp.where(release, 0, c.laps_on_map + done), obs, es, ls, sums, summary,
                           c.completed | (here & done))
             return carry, record
