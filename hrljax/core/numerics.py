@@ -38,3 +38,20 @@ def dot3(a, b):
 
 def norm3(a):
     return jnp.sqrt(dot3(a, a))
+
+
+def pairwise_sum(x):
+    """Sum of all elements of ``x`` as a tree of elementwise adds (halves added to halves).
+
+    For long vectors (a network's squared gradient): XLA's reduction emitters and even a
+    product with a vector of ones block a long reduction by the batch size around it
+    (tests/test_dqn.py::test_runs_are_batch_invariant_and_deterministic caught both). An
+    elementwise add has no order to choose, so the tree's order is the same in any batch.
+    """
+    x = jnp.asarray(x).reshape(-1)
+    size = 1 << max(0, (x.shape[0] - 1).bit_length())
+    x = jnp.pad(x, (0, size - x.shape[0]))
+    while x.shape[0] > 1:
+        half = x.shape[0] // 2
+        x = x[:half] + x[half:]
+    return x[0]

@@ -39,10 +39,12 @@ Params = Mapping[str, jax.Array]
 
 @dataclass(frozen=True)
 class EnvSpec:
-    """What a learner needs to know of an environment to size its tables."""
+    """What a learner needs to know of an environment to size its tables (or its
+    network: ``obs_shape`` is the shape of an observation that is not a state index)."""
 
     num_states: int
     num_actions: int
+    obs_shape: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -129,6 +131,12 @@ class Component:
 class Env(Component, abc.ABC):
     kind = "env"
     metrics: ClassVar[tuple[MetricSpec, ...]] = ()
+    has_probes: ClassVar[bool] = False  # ``probes`` gives test observations with their best actions
+
+    def probes(self, key, params):
+        """``(obs[P, ...], best_action[P])``: observations on which a learned policy is tested
+        (the episodic trial's ``precision`` and ``optimal``). Only where ``has_probes``."""
+        raise NotImplementedError
 
     @property
     @abc.abstractmethod

@@ -11,6 +11,20 @@ R_n of Eq. 7), ``steps`` (actions taken), every metric the environment declares
 (aggregated over the steps taken as the environment says: summed, or its last value)
 and every metric the learner returns from ``end_episode``.
 
+Tested policies. Where the environment has probes (``Env.has_probes``: test observations
+with their best actions, the table-balancing paper's test images), the learner's greedy
+policy is tested on fresh probes after every ``eval_every``-th episode and after the last:
+``precision`` is the share of probes on which it takes the best action (the table-balancing
+paper's Eq. 9), ``optimal`` is 1 when it takes it on every probe (that paper's
+"converged to the optimal policy", whose rate over runs is its OPCR). Between two tests
+both metrics keep the last test's value, so the last episode's value is the final policy's.
+The episode index is the same in every run of a batch, so the test is a real branch
+(``lax.cond``), not computed and discarded under ``vmap``.
+
+Long runs (the table-balancing paper's 50 000 episodes) store ``block`` episodes as one row
+(the mean of each metric; for ``precision`` and ``optimal``, the block's last value), as
+that paper plots its losses per 100 episodes; a row's ``episode`` is then the block's index.
+
 Keys: episode ``e`` of a run uses ``fold_in(run_key, e)`` and from it the named streams
 of :mod:`hrljax.core.keys` (environment, learner, advisor), so episode ``e`` of two
 learners run with the same run key sees the same environment noise.
@@ -18,10 +32,13 @@ learners run with the same run key sees the same environment noise.
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 from jax import lax
 
 from hrljax.core import keys
+from hrljax.core.errors import SpecError
+from hrljax.core.numerics import fsum
 from hrljax.core.registry import register
 from hrljax.core.settings import Int, Schema
 from hrljax.core.tree import tree_where
@@ -31,6 +48,11 @@ BASE_METRICS = (
     MetricSpec("reward", "sum", "return of the episode (sum of step rewards)", "", +1),
     MetricSpec("steps", "sum", "actions taken in the episode", "", 0),
 )
+PROBE_METRICS = (
+    MetricSpec("precision", "episode", "share of test observations on which the greedy policy acts best (last test)",
+               "", +1),
+    MetricSpec("optimal", "episode", "1 if the greedy policy acted best on every test observation (last test)", "", +1),
+)
 
 
 @register
@@ -39,14 +61,30 @@ class EpisodicTrial(Trial):
     schema = Schema((
         Int("episodes", 50, lo=1, hi=1_000_000, static=True, source="CQ paper Sec. 4.4",
             doc="learning episodes per run (the papers' M = 50)"),
+        Int("block", 1, lo=1, hi=1_000_000, static=True, keyed=False,
+            source="table-balancing paper Figs. 7-9 (losses averaged per 100 episodes)",
+            doc="episodes stored as one row: their mean (a policy test: its last value); episodes must be a multiple"),
+        Int("eval_every", 100, lo=1, hi=1_000_000, static=True, keyed=False,
+            source="table-balancing paper Figs. 7-9 (per 100 episodes)",
+            doc="episodes between tests of the greedy policy on the environment's probes (where it has any)"),
     ))
     summary = "fixed number of learning episodes, per-episode metrics"
 
+    @classmethod
+    def resolve_static(cls, static, dynamic_values):
+        episodes, block = static.get("episodes", 50), static.get("block", 1)
+        if episodes % block:
+            raise SpecError(f"trial.episodes = {episodes} is not a multiple of trial.block = {block}; "
+                            f"it must be (e.g. {max(block, episodes - episodes % block)})")
+        return static
+
     def metric_specs(self, env, learner):
-        return BASE_METRICS + tuple(env.metrics) + tuple(learner.metrics)
+        probes = PROBE_METRICS if env.has_probes else ()
+        return BASE_METRICS + tuple(env.metrics) + tuple(learner.metrics) + probes
 
     def make(self, env, learner, advisor=None, return_state=False):
         n_episodes = int(self.static["episodes"])
+        eval_every = int(self.static["eval_every"])
         horizon = env.max_steps
         learner = learner.bind(advisor) if learner.uses_advisor else learner
         env_metrics = tuple(env.metrics)
@@ -94,15 +132,41 @@ class EpisodicTrial(Trial):
             lstate, extra = learner.end_episode(keys.stream(ekey, keys.ADVISOR), lstate, ctx, metrics, lp)
             return lstate, {**metrics, **extra}
 
+        block = int(self.static["block"])
+        probe_names = {m.name for m in PROBE_METRICS}
+
+        def blocks(name, series):
+            """``block`` episodes per stored row: their mean, or a policy test's last value."""
+            if block == 1:
+                return series
+            rows = series.reshape(n_episodes // block, block)
+            return rows[:, -1] if name in probe_names else fsum(rows) / block
+
+        def test_policy(key, lstate, ep):
+            """The greedy policy on fresh probes: (precision, optimal)."""
+            obs, best = env.probes(key, ep)
+            mask = jnp.ones(env.spec.num_actions, bool)  # probes test the policy over every action
+            acts = jax.vmap(lambda o: learner.greedy(lstate, o, mask))(obs)
+            correct = (acts == best).astype(jnp.float32)
+            return fsum(correct) / correct.shape[0], jnp.min(correct)
+
         def trial(run_key, params):
             ep, lp = params["env"], learner_params(params)
             lstate = learner.init(keys.stream(run_key, keys.INIT), env.spec, lp)
 
-            def body(lstate, e):
-                return run_episode(run_key, lstate, e, ep, lp)
+            def body(carry, e):
+                lstate, tested = carry
+                lstate, metrics = run_episode(run_key, lstate, e, ep, lp)
+                if env.has_probes:
+                    due = ((e + 1) % eval_every == 0) | (e == n_episodes - 1)
+                    tkey = keys.stream(keys.episode_key(run_key, e), keys.EVAL)
+                    tested = lax.cond(due, lambda: test_policy(tkey, lstate, ep), lambda: tested)
+                    metrics = {**metrics, "precision": tested[0], "optimal": tested[1]}
+                return (lstate, tested), metrics
 
-            lstate, metrics = lax.scan(body, lstate, jnp.arange(n_episodes))
-            metrics = {k: v.astype(jnp.float32) for k, v in metrics.items()}
+            (lstate, _), metrics = lax.scan(body, (lstate, (jnp.float32(0.0), jnp.float32(0.0))),
+                                            jnp.arange(n_episodes))
+            metrics = {k: blocks(k, v.astype(jnp.float32)) for k, v in metrics.items()}
             return (metrics, lstate) if return_state else metrics
 
         return trial

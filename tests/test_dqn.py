@@ -1,0 +1,232 @@
+"""The table-balancing DQN against the independent NumPy reference, update by update; the
+table and its camera; batch invariance and determinism of whole runs; bad input."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy import stats
+
+from hrljax.core.errors import SpecError
+from hrljax.core.types import EnvSpec, Transition
+from hrljax.envs.table_balance import TableBalance, camera, level_of, nao_leg
+from hrljax.learners.dqn import DQN
+from hrljax.reference.dqn_numpy import DQNNumpy
+from hrljax.trials.episodic import EpisodicTrial
+
+SMALL_NET = {"conv1": 4, "conv2": 6, "hidden": 12}
+GREY = {"image_size": "84x84", "colour": "grey"}
+
+
+def params_of(env, learner, trial=None, **learner_over):
+    return {"env": env.schema.leaves(), "learner": learner.schema.leaves(**learner_over), "advisor": {},
+            "trial": (trial or EpisodicTrial()).schema.leaves()}
+
+
+def test_updates_match_the_numpy_reference_step_by_step():
+    """Eqs. 5-8 on real transitions of the table: both gradient cases of Eq. 7 (clipped and
+    not), terminal and bootstrapped targets, and target-network copies after episodes 2, 4."""
+    env, learner = TableBalance({"image_size": "84x112", "colour": "rgb"}), DQN(SMALL_NET)
+    ep = env.schema.leaves()
+    hp = learner.schema.leaves(alpha=0.05, gamma=0.8, clip=0.6, target_every=2)
+    ls = learner.init(jax.random.key(1), env.spec, hp)
+    ref = DQNNumpy(jax.tree.map(np.asarray, ls.params), 0.05, 0.8, 0.6, 2)
+    update, step, reset = jax.jit(lambda s, t: learner.update(s, t, hp)), jax.jit(env.step), jax.jit(env.reset)
+    rng = np.random.default_rng(0)
+    key = jax.random.key(7)
+    clipped = unclipped = terminal = bootstrapped = 0
+    for episode in range(5):
+        ls = learner.begin_episode(None, ls, None, hp)
+        obs, state = reset(jax.random.fold_in(key, episode), ep)
+        losses = []
+        for t in range(env.max_steps):
+            action = int(rng.integers(0, 5))
+            nobs, state, reward, done, info = step(jax.random.fold_in(key, 100 * episode + t), state, action, ep)
+            tr = Transition(obs, jnp.int32(action), reward, nobs, done, info["truncated"], jnp.int32(0),
+                            jnp.bool_(True), jnp.ones(5, bool), jnp.bool_(True))
+            grad_norm = float(optax_free_grad_norm(learner, ls, tr, hp))
+            ls = update(ls, tr)
+            losses.append(ref.update(np.asarray(obs), action, float(reward), np.asarray(nobs), bool(done)))
+            clipped += grad_norm >= 0.6
+            unclipped += grad_norm < 0.6
+            terminal += bool(done)
+            bootstrapped += not bool(done)
+            for name, layer in ref.params.items():
+                for k, v in layer.items():
+                    np.testing.assert_allclose(np.asarray(ls.params[name][k]), v, rtol=2e-4, atol=2e-6,
+                                               err_msg=f"episode {episode} step {t} {name}.{k}")
+            obs = nobs
+            if bool(done):
+                break
+        ls, m = learner.end_episode(None, ls, type("C", (), {"index": jnp.int32(episode)})(), {}, hp)
+        ref.end_episode(episode)
+        assert float(m["loss"]) == pytest.approx(np.mean(losses), rel=1e-4)
+        for name, layer in ref.target.items():
+            np.testing.assert_allclose(np.asarray(ls.target[name]["w"]), layer["w"], rtol=2e-4, atol=2e-6)
+    assert min(clipped, unclipped, terminal, bootstrapped) > 0, (clipped, unclipped, terminal, bootstrapped)
+
+
+def optax_free_grad_norm(learner, ls, tr, hp):
+    """The unclipped gradient's global norm (to know which case of Eq. 7 a step is in)."""
+    from hrljax.learners.dqn import loss, td_target
+
+    g = jax.grad(loss)(ls.params, tr.obs, tr.action, td_target(ls.target, tr, hp["gamma"]))
+    return jnp.sqrt(sum(jnp.sum(x * x) for x in jax.tree.leaves(g)))
+
+
+def test_an_invalid_transition_changes_nothing():
+    env, learner = TableBalance(GREY), DQN(SMALL_NET)
+    hp = learner.schema.leaves()
+    ls = learner.init(jax.random.key(0), env.spec, hp)
+    obs, _ = env.reset(jax.random.key(1), env.schema.leaves())
+    tr = Transition(obs, jnp.int32(2), jnp.float32(0.5), obs, jnp.bool_(False), jnp.bool_(False), jnp.int32(0),
+                    jnp.bool_(True), jnp.ones(5, bool), jnp.bool_(False))
+    after = learner.update(ls, tr, hp)
+    for a, b in zip(jax.tree.leaves(ls), jax.tree.leaves(after)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_actions_are_epsilon_greedy_eq_4():
+    env, learner = TableBalance(GREY), DQN(SMALL_NET)
+    obs, _ = env.reset(jax.random.key(1), env.schema.leaves())
+    mask = jnp.ones(5, bool)
+    for epsilon in (0.0, 0.2):
+        hp = learner.schema.leaves(epsilon=epsilon)
+        ls = learner.init(jax.random.key(0), env.spec, hp)
+        best = int(learner.greedy(ls, obs, mask))
+        acts = np.asarray(jax.vmap(lambda k: learner.act(k, ls, obs, mask, hp)[0])(
+            jax.random.split(jax.random.key(2), 4000)))
+        # a random action is the best one with probability 1/5: P(not best) = 0.8 epsilon
+        p_other = 0.8 * epsilon
+        n_other = int(np.sum(acts != best))
+        if epsilon == 0.0:
+            assert n_other == 0
+        else:
+            assert stats.binomtest(n_other, 4000, p_other).pvalue > 1e-3, n_other
+            assert set(np.unique(acts)) == set(range(5))
+
+
+def test_the_leg_follows_eqs_1_and_2_within_its_reach():
+    lo, hi = nao_leg.height_range()
+    assert lo == pytest.approx(99.9, abs=0.1) and hi == pytest.approx(202.9)
+    knee = jnp.radians(96.0)
+    h0 = float(nao_leg.hip_height(knee))
+    assert h0 == pytest.approx(np.sqrt(100**2 + 102.9**2 - 2 * 100 * 102.9 * np.cos(np.radians(96))), rel=1e-6)
+    k2, moved = nao_leg.move_hip(knee, 20.0)
+    assert float(moved) == pytest.approx(20.0, rel=1e-4) and float(nao_leg.hip_height(k2)) == pytest.approx(h0 + 20, rel=1e-5)
+    k3, moved = nao_leg.move_hip(knee, 200.0)  # beyond a straight leg
+    assert float(moved) == pytest.approx(hi - h0, rel=1e-4) and float(k3) == pytest.approx(np.pi, abs=1e-3)
+    assert float(nao_leg.hip_and_ankle(k2)) == pytest.approx((np.pi - float(k2)) / 2)
+
+
+def test_the_matching_action_balances_every_tilt_and_others_do_not():
+    """The reading of the optimal policy: with the default jitter, a_k balances level k in
+    one move (reward +0.5, terminal) and no other action does (-0.3)."""
+    env = TableBalance(GREY)
+    ep = env.schema.leaves()
+    reset, step = jax.jit(env.reset), jax.jit(env.step)
+    seen = set()
+    for i in range(60):
+        _, state = reset(jax.random.key(i), ep)
+        level = int(state.level)
+        seen.add(level)
+        start = float(jnp.degrees(env.tilt(state, ep)))
+        assert int(level_of(start, ep)) == level
+        for a in range(5):
+            _, _, reward, done, info = step(jax.random.key(0), state, a, ep)
+            assert bool(done) == (a == level), (level, a, start, float(info["tilt_deg"]))
+            assert float(reward) == pytest.approx(0.5 if a == level else -0.3)
+    assert seen == set(range(5))
+
+
+def test_an_unbalanced_episode_ends_at_max_steps():
+    env = TableBalance({**GREY, "max_steps": 2})
+    ep = env.schema.leaves()
+    _, state = env.reset(jax.random.key(3), ep)
+    wrong = (int(state.level) + 2) % 5
+    _, state, _, done, info = env.step(jax.random.key(0), state, wrong, ep)
+    assert not bool(done) and not bool(info["truncated"])
+    _, state, _, done, info = env.step(jax.random.key(0), state, 2, ep)
+    assert bool(info["truncated"]) != bool(done)
+
+
+def far_edge_row(img):
+    col = np.asarray(img[:, img.shape[1] // 2])
+    return next(i for i in range(len(col)) if col[i, 0] > col[i, 2] + 0.1)  # first wood-coloured row
+
+
+def test_the_camera_sees_the_far_edge_rise_with_the_tilt_and_grey_is_luma():
+    render = jax.jit(lambda t: camera.render(jnp.radians(t), 0.4, jnp.radians(40.0), 1.0, jax.random.key(0), 0.0,
+                                             128, 170, False))
+    rows = [far_edge_row(render(t)) for t in (-8.0, -3.5, 0.0, 3.5, 8.0)]
+    assert rows == sorted(rows, reverse=True) and len(set(rows)) == 5, rows  # higher table, higher edge
+    rgb = render(2.0)
+    grey = camera.render(jnp.radians(2.0), 0.4, jnp.radians(40.0), 1.0, jax.random.key(0), 0.0, 128, 170, True)
+    np.testing.assert_allclose(np.asarray(grey[..., 0]), np.asarray(rgb) @ np.array([0.299, 0.587, 0.114]), atol=1e-6)
+    env = TableBalance({"image_size": "84x112", "colour": "grey"})
+    obs, _ = env.reset(jax.random.key(0), env.schema.leaves())
+    assert obs.shape == (84, 112, 1) and env.spec.obs_shape == (84, 112, 1)
+    assert float(obs.min()) >= 0.0 and float(obs.max()) <= 1.0
+
+
+def test_probes_are_labelled_by_their_level():
+    env = TableBalance({**GREY, "probes_per_state": 3})
+    obs, best = env.probes(jax.random.key(0), env.schema.leaves())
+    assert obs.shape == (15, 84, 84, 1) and list(np.asarray(best)) == [lv for lv in range(5) for _ in range(3)]
+
+
+def small_trial(episodes=6, eval_every=3, block=2):
+    env, learner = TableBalance({**GREY, "max_steps": 2, "probes_per_state": 2}), DQN(SMALL_NET)
+    trial = EpisodicTrial({"episodes": episodes, "eval_every": eval_every, "block": block})
+    return env, learner, trial
+
+
+def test_runs_are_batch_invariant_and_deterministic():
+    """Run 3 of five equals itself in a batch of two, in a batch of sixteen and in a shuffled
+    batch, bit for bit, and a rerun is identical. A run outside ``vmap`` (or in a batch of
+    one, where XLA drops the batch dimension) agrees to float rounding only: XLA blocks the
+    first convolution's weight gradient differently without a batch (the runner always
+    runs padded batches, so no result depends on this)."""
+    env, learner, trial = small_trial()
+    params = params_of(env, learner, trial, epsilon=0.3, alpha=0.02)
+    run = trial.make(env, learner, None)
+    keys = jax.random.split(jax.random.key(5), 16)
+    batched = jax.jit(jax.vmap(run, in_axes=(0, None)))
+    ref = jax.tree.map(lambda x: np.asarray(x[3]), batched(keys[:5], params))
+    assert set(ref) >= {"reward", "steps", "balanced", "loss", "precision", "optimal"}
+    for ks, i in ((keys[2:4], 1), (keys, 3), (keys[np.array([4, 3, 0, 1, 2])], 1), (keys[:5], 3)):
+        out = batched(ks, params)
+        for k in ref:
+            np.testing.assert_array_equal(np.asarray(out[k][i]), ref[k], err_msg=k)
+    alone = jax.jit(run)(keys[3], params)
+    for k in ref:
+        np.testing.assert_allclose(np.asarray(alone[k]), ref[k], rtol=1e-5, atol=1e-7, err_msg=k)
+    assert np.ptp(np.asarray(batched(keys[:5], params)["reward"])) > 0  # the runs differ: the keys reach them
+
+
+def test_the_policy_test_is_the_final_policy_on_fresh_probes():
+    """``precision``/``optimal`` after the last episode are the final greedy policy on the
+    probes of that episode's evaluation key; between tests they hold the last value."""
+    from hrljax.core import keys
+
+    env, learner, trial = small_trial(episodes=5, eval_every=2, block=1)
+    params = params_of(env, learner, trial)
+    run_key = jax.random.key(9)
+    metrics, ls = jax.jit(trial.make(env, learner, None, return_state=True))(run_key, params)
+    obs, best = env.probes(keys.stream(keys.episode_key(run_key, 4), keys.EVAL), params["env"])
+    acts = np.array([int(learner.greedy(ls, o, jnp.ones(5, bool))) for o in obs])
+    correct = acts == np.asarray(best)
+    assert float(metrics["precision"][-1]) == pytest.approx(correct.mean())
+    assert float(metrics["optimal"][-1]) == float(correct.all())
+    p = np.asarray(metrics["precision"])
+    assert p[0] == 0.0 and p[2] == p[1]  # no test before episode 2; held between tests
+
+
+def test_dqn_needs_images():
+    from hrljax.envs.sorting import Sorting
+
+    with pytest.raises(SpecError, match="needs an environment whose observations are images"):
+        DQN().init(jax.random.key(0), Sorting().spec, DQN().schema.leaves())
+    assert EnvSpec(5, 5).obs_shape == ()
