@@ -6,6 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from hrljax.core.errors import SpecError
 from hrljax.experiment.grid import resolve
 from hrljax.experiment.runner import RunOptions, run_experiment
 from hrljax.experiment.spec import load_spec
@@ -232,3 +233,16 @@ def test_chunk_size_floor_depends_on_the_device():
     assert wanted_chunk(10_000, 4, None, "gpu") == 10_000  # 4 devices x 4096 > the group
     assert wanted_chunk(1000, 1, 300, "gpu") == 300  # --chunk-size wins
     assert wanted_chunk(10, 4, None, "cpu") == 12  # whole group, rounded up to the devices
+    assert wanted_chunk(12, 1, None, "cpu", min_chunk_cpu=2) == 2  # an experiment of few long runs
+    assert wanted_chunk(12, 1, None, "gpu", min_chunk_cpu=2) == 12  # ... on the CPU only
+
+
+def test_an_experiment_can_lower_the_cpu_floor(tmp_path):
+    """``experiment.min_chunk_cpu`` reaches the runner: 8 runs in chunks of 3, not one of 8,
+    with the same numbers."""
+    r = run_experiment(load_spec(tiny(experiment__min_chunk_cpu=3)), RunOptions(out=tmp_path / "a", progress=False))
+    assert [(t.chunk_size, t.chunks) for t in r.timings] == [(3, 3)]
+    run_experiment(load_spec(tiny()), RunOptions(out=tmp_path / "b", progress=False))
+    pd.testing.assert_frame_equal(read_runs(tmp_path / "a"), read_runs(tmp_path / "b"))
+    with pytest.raises(SpecError, match="experiment.min_chunk_cpu"):
+        load_spec(tiny(experiment__min_chunk_cpu=0))

@@ -68,3 +68,12 @@ def test_itbf_notebook(tmp_path):
     nb = execute("itbf.ipynb", {"HRLJAX_ITBF_RESULTS": str(tmp_path / "itbf"),
                                 "HRLJAX_ITBF_HUMANS_RESULTS": str(tmp_path / "humans")})
     assert images(nb) >= 2
+
+
+@pytest.mark.slow
+def test_dqn_table_notebook(tmp_path):
+    small = ["env.image_size=84x84", "env.colour=grey", "trial.episodes=20", "trial.block=10", "trial.eval_every=10",
+             "learner.hidden=16"]
+    tiny_run("dqn_table_exploration", tmp_path / "dqn", *small)
+    nb = execute("dqn_table.ipynb", {"HRLJAX_DQN_RESULTS": str(tmp_path / "dqn")})
+    assert images(nb) >= 2

@@ -181,14 +181,20 @@ def round_up(n: int, k: int) -> int:
     return int(math.ceil(n / k) * k)
 
 
-def wanted_chunk(total: int, n_dev: int, chunk_size: int | None, platform: str = "cpu") -> int:
+def wanted_chunk(total: int, n_dev: int, chunk_size: int | None, platform: str = "cpu",
+                 min_chunk_cpu: int | None = None) -> int:
     """Runs per call before the memory check: ``--chunk-size``, else about a
-    ``TARGET_CHUNKS``-th of the group, but at least ``MIN_RUNS_PER_DEVICE`` per device."""
+    ``TARGET_CHUNKS``-th of the group, but at least ``MIN_RUNS_PER_DEVICE`` per device
+    (on a CPU, at least the experiment's ``min_chunk_cpu`` instead, where it sets one: an
+    experiment of few long runs, whose runs would otherwise all share one call, so that
+    its progress shows and an interruption loses little)."""
     if chunk_size is not None:
         if chunk_size < 1:
             raise SpecError(f"--chunk-size {chunk_size}: must be >= 1")
         return round_up(min(chunk_size, total), n_dev)  # never more than the runs there are
     floor = MIN_RUNS_PER_DEVICE["cpu" if platform == "cpu" else "accelerator"]
+    if platform == "cpu" and min_chunk_cpu is not None:
+        floor = min_chunk_cpu
     size = max(math.ceil(total / TARGET_CHUNKS), min(total, floor * n_dev))
     return round_up(min(size, total), n_dev)
 
@@ -222,11 +228,12 @@ class Inputs:
         return [self.group.cells[r] for r in self.rows[start:start + n]]
 
 
-def plan_chunk(program: Program, inputs: Inputs, opts: RunOptions, log) -> tuple[int, int | None, float]:
+def plan_chunk(program: Program, inputs: Inputs, opts: RunOptions, log,
+               min_chunk_cpu: int | None = None) -> tuple[int, int | None, float]:
     """Compile at the wanted chunk size and shrink it until it fits the memory budget."""
     n_dev = program.n_dev
     budget = memory_budget(opts.max_memory, program.mesh)
-    size = wanted_chunk(len(inputs), n_dev, opts.chunk_size, program.mesh.devices.flat[0].platform)
+    size = wanted_chunk(len(inputs), n_dev, opts.chunk_size, program.mesh.devices.flat[0].platform, min_chunk_cpu)
     t0 = time.perf_counter()
     for _ in range(6):
         compiled = program.compile(inputs.chunk(0, size))
@@ -289,7 +296,7 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
             program = Program(group.trial(), mesh)
             inputs = Inputs(grid, group, todo)
             bar.status(f"compiling program {group.index + 1}/{len(grid.groups)} ({group.describe()})")
-            size, nbytes, compile_s = plan_chunk(program, inputs, opts, progress.log)
+            size, nbytes, compile_s = plan_chunk(program, inputs, opts, progress.log, spec.min_chunk_cpu)
             timing = GroupTiming(group.index, group.describe(), len(inputs), size,
                                  math.ceil(len(inputs) / size), compile_s, 0.0, nbytes)
             bar.status(f"running program {group.index + 1}/{len(grid.groups)}: {size} runs per chunk")
