@@ -66,3 +66,24 @@ def to_toml(raw: dict) -> str:
         else:
             table(section, body)
     return "\n".join(lines) + "\n"
+
+
+def cli_run_small(name: str, out: Path, small: list[str], seeds: int = 2) -> str:
+    """``hrljax run NAME --quiet --seeds N --set ...`` through the CLI's entry point; the summary."""
+    from hrljax.cli import main
+
+    args = ["run", name, "--quiet", "--seeds", str(seeds), "--out", str(out)]
+    assert main(args + [a for s in small for a in ("--set", s)]) == 0
+    return (Path(out) / "summary.md").read_text()
+
+
+def assert_bad_settings_named(name: str, cases: list[tuple[str, str]], tmp_path: Path, capsys) -> None:
+    """Each ``(setting, expected)``: ``hrljax run NAME --set setting`` exits with status 2 and one
+    message containing ``expected`` (no traceback), before anything is written."""
+    from hrljax.cli import main
+
+    for setting, expected in cases:
+        assert main(["run", name, "--quiet", "--set", setting, "--out", str(tmp_path / "o")]) == 2
+        err = capsys.readouterr().err
+        assert expected in err and "Traceback" not in err, err
+    assert not (tmp_path / "o").exists()

@@ -6,6 +6,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pandas as pd
 import pytest
 from scipy import stats
 
@@ -15,6 +16,7 @@ from hrljax.envs.table_balance import TableBalance, camera, level_of, nao_leg
 from hrljax.learners.dqn import DQN
 from hrljax.reference.dqn_numpy import DQNNumpy
 from hrljax.trials.episodic import EpisodicTrial
+from tests.helpers import assert_bad_settings_named, cli_run_small
 
 SMALL_NET = {"conv1": 4, "conv2": 6, "hidden": 12}
 GREY = {"image_size": "84x84", "colour": "grey"}
@@ -235,29 +237,21 @@ def test_dqn_needs_images():
 def test_the_experiment_runs_end_to_end_from_the_command_line(tmp_path):
     """dqn_table_exploration, shrunk: the table with the paper's OPCRs beside ours and the
     per-block figures."""
-    from hrljax.cli import main
-
     out = tmp_path / "dqn"
     small = ["env.image_size=84x84", "env.colour=grey", "trial.episodes=20", "trial.block=10",
              "trial.eval_every=10", "learner.hidden=16"]
-    args = ["run", "dqn_table_exploration", "--quiet", "--seeds", "2", "--out", str(out)]
-    assert main(args + [a for s in small for a in ("--set", s)]) == 0
-    text = (out / "summary.md").read_text()
+    text = cli_run_small("dqn_table_exploration", out, small)
     assert "OPCR, 10-greedy policy" in text and "| 0.900 |" in text and "| 0.200 |" in text
-    runs = __import__("pandas").read_parquet(out / "runs.parquet")
+    runs = pd.read_parquet(out / "runs.parquet")
     assert sorted(runs["episode"].unique()) == [1, 2] and len(runs) == 3 * 2 * 2  # blocks, cells, runs
     for name in ("precision.png", "loss.png"):
         assert (out / name).stat().st_size > 10_000, name
 
 
 def test_bad_settings_are_named_before_anything_compiles(tmp_path, capsys):
-    from hrljax.cli import main
-
-    for setting, expected in [("trial.episodes=150", "trial.episodes = 150 is not a multiple of trial.block = 100"),
-                              ("env.image_size=32x32", "env.image_size must be one of '128x170', '84x112', '84x84'"),
-                              ("learner.epsilon=1.5", "learner.epsilon must be a number in [0, 1]"),
-                              ("learner.alpha=0", "learner.alpha must be a number in (0, 1]")]:
-        assert main(["run", "dqn_table_exploration", "--quiet", "--set", setting, "--out", str(tmp_path / "o")]) == 2
-        err = capsys.readouterr().err
-        assert expected in err and "Traceback" not in err, err
-    assert not (tmp_path / "o").exists()
+    assert_bad_settings_named("dqn_table_exploration", [
+        ("trial.episodes=150", "trial.episodes = 150 is not a multiple of trial.block = 100"),
+        ("env.image_size=32x32", "env.image_size must be one of '128x170', '84x112', '84x84'"),
+        ("learner.epsilon=1.5", "learner.epsilon must be a number in [0, 1]"),
+        ("learner.alpha=0", "learner.alpha must be a number in (0, 1]"),
+    ], tmp_path, capsys)

@@ -15,6 +15,7 @@ from hrljax.learners import fuzzy_art
 from hrljax.learners.itbf import Itbf, tbf_of
 from hrljax.reference.itbf_numpy import FuzzyArt, ItbfReference
 from hrljax.trials.lifelong import LifelongTrial
+from tests.helpers import assert_bad_settings_named, cli_run_small
 
 
 def clustered_inputs(rng, n, dim, centres=4, spread=0.08):
@@ -200,26 +201,18 @@ def test_trace_is_the_same_run_and_draws(tmp_path):
 def test_the_experiment_runs_end_to_end_from_the_command_line(tmp_path):
     """itbf_wall_following, shrunk (15 beams, a small ensemble, one lap of each map): the
     table with the paper's numbers, the per-lap figures and the trajectory figure."""
-    from hrljax.cli import main
-
     out = tmp_path / "itbf"
     small = ["env.laser_beams=15", "learner.n_decision=4", "learner.n_observation=2", "learner.max_states=24",
              "trial.laps=1", "trial.unseen_laps=1"]
-    args = ["run", "itbf_wall_following", "--quiet", "--seeds", "2", "--out", str(out)]
-    assert main(args + [a for s in small for a in ("--set", s)]) == 0
-    text = (out / "summary.md").read_text()
+    text = cli_run_small("itbf_wall_following", out, small)
     assert "laps in the hall before it performs without errors" in text and "| 7.00 |" in text
     for name in ("trajectory.png", "punishments_per_lap.png", "predicted_tbf.png"):
         assert (out / name).stat().st_size > 10_000, name
 
 
 def test_bad_settings_are_named_before_anything_compiles(tmp_path, capsys):
-    from hrljax.cli import main
-
-    for setting, expected in [("learner.vigilance_lo=0.99", "learner.vigilance_lo = 0.99 is above"),
-                              ("advisor.p_punish=1.5", "advisor.p_punish must be a number in [0, 1]"),
-                              ("trial.laps=0", "trial.laps")]:
-        assert main(["run", "itbf_wall_following", "--quiet", "--set", setting, "--out", str(tmp_path / "o")]) == 2
-        err = capsys.readouterr().err
-        assert expected in err and "Traceback" not in err, err
-    assert not (tmp_path / "o").exists()
+    assert_bad_settings_named("itbf_wall_following", [
+        ("learner.vigilance_lo=0.99", "learner.vigilance_lo = 0.99 is above"),
+        ("advisor.p_punish=1.5", "advisor.p_punish must be a number in [0, 1]"),
+        ("trial.laps=0", "trial.laps"),
+    ], tmp_path, capsys)
