@@ -246,3 +246,21 @@ def test_an_experiment_can_lower_the_cpu_floor(tmp_path):
     pd.testing.assert_frame_equal(read_runs(tmp_path / "a"), read_runs(tmp_path / "b"))
     with pytest.raises(SpecError, match="experiment.min_chunk_cpu"):
         load_spec(tiny(experiment__min_chunk_cpu=0))
+
+
+def test_blocks_of_episodes_are_means_and_count_their_steps(tmp_path):
+    """``trial.block = 2``: each stored row is the mean of two episodes of the same runs, the
+    runner still counts every agent step, and meta.json says when the run started and ended."""
+    import json
+
+    one = run_experiment(load_spec(tiny()), RunOptions(out=tmp_path / "one", progress=False))
+    two = run_experiment(load_spec(tiny(trial__block=2)), RunOptions(out=tmp_path / "two", progress=False))
+    a, b = read_runs(tmp_path / "one"), read_runs(tmp_path / "two")
+    assert len(b) * 2 == len(a)
+    pairs = a.assign(block=(a["episode"] + 1) // 2).groupby(["cell_id", "replicate", "block"])[METRICS].mean()
+    np.testing.assert_allclose(b[METRICS].to_numpy(), pairs.to_numpy(), rtol=1e-6)
+    assert two.timings[0].agent_steps == pytest.approx(one.timings[0].agent_steps, rel=1e-6)
+    meta = json.loads((tmp_path / "two" / "meta.json").read_text())
+    assert meta["time"] <= meta["finished"]
+    with pytest.raises(SpecError, match="trial.episodes = 6 is not a multiple of trial.block = 4"):
+        run_experiment(load_spec(tiny(trial__block=4)), RunOptions(out=tmp_path / "bad", progress=False))

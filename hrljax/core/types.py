@@ -191,6 +191,12 @@ class Trial(Component, abc.ABC):
     kind = "trial"
     traces: ClassVar[bool] = False  # make(..., trace_steps=N) records a run's course (trajectory figures)
 
+    @property
+    def episodes_per_row(self) -> int:
+        """Episodes that one row of the trial's metrics stands for (its ``steps`` are a mean
+        over them); 1 unless the trial stores blocks of episodes."""
+        return 1
+
     @abc.abstractmethod
     def metric_specs(self, env: Env, learner: Learner) -> tuple[MetricSpec, ...]: ...
 

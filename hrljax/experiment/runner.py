@@ -273,6 +273,7 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
 
             check_run_figure(grid, fig)
     out = Path(opts.out) if opts.out is not None else Path("results") / spec.name
+    environment = environment_record()  # the code and machine as the run starts (the tree may change while it runs)
     store = ResultStore(out, grid, fresh=opts.fresh)
     mesh = device_mesh()
     progress = Progress(enabled=opts.progress, console=console)
@@ -301,6 +302,7 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
                                  math.ceil(len(inputs) / size), compile_s, 0.0, nbytes)
             bar.status(f"running program {group.index + 1}/{len(grid.groups)}: {size} runs per chunk")
             steps = 0.0
+            per_row = group.build()["trial"].episodes_per_row  # a row's steps are a mean over its episodes
             for start in range(0, len(inputs), size):
                 n = min(size, len(inputs) - start)
                 t0 = time.perf_counter()
@@ -308,7 +310,7 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
                 metrics = {k: v[:n] for k, v in metrics.items()}
                 timing.run_s += time.perf_counter() - t0
                 if "steps" in metrics:
-                    steps += float(np.sum(metrics["steps"], dtype=np.float64))
+                    steps += per_row * float(np.sum(metrics["steps"], dtype=np.float64))
                 if jax.process_index() == 0:
                     result.nonfinite_runs += store.write_chunk(group.index, inputs.cells(start, n),
                                                                inputs.reps[start:start + n], metrics)
@@ -316,7 +318,7 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
             timing.agent_steps = steps or None
             result.timings.append(timing)
     if jax.process_index() == 0:
-        meta = environment_record()
+        meta = dict(environment, finished=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
         meta.update({
             "experiment": spec.name, "source": spec.source, "source_sha256": spec.source_sha256,
             "overrides": spec.overrides, "seed": spec.seed, "replicates": spec.replicates,

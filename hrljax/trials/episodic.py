@@ -70,6 +70,10 @@ class EpisodicTrial(Trial):
     ))
     summary = "fixed number of learning episodes, per-episode metrics"
 
+    @property
+    def episodes_per_row(self) -> int:
+        return int(self.static["block"])
+
     @classmethod
     def resolve_static(cls, static, dynamic_values):
         episodes, block = static.get("episodes", 50), static.get("block", 1)
