@@ -37,6 +37,13 @@ Readings (the paper leaves these open; each is a setting):
 * Geometry (table length 0.4 m, hip at mid-reach, camera placement) is in
   :mod:`.camera` and the settings below; all are assumptions sized for a NAO.
 
+Why no MJX here (DESIGN.md sketches ``table_balance/`` with an MJX pose): the paper's robot is
+position-controlled and its model is kinematic (Eqs. 1-3 give the hip height from the knee,
+nothing moves under forces), and the table is rigid and held at both ends, so its pose is a
+closed form of the two hand heights. A physics step would compute the same pose at many
+times the cost of the rest of a step; the camera (:mod:`.camera`) is the part that needs
+rendering, and it is a JAX ray caster that runs inside the vmapped program.
+
 Evaluation (``probes``): the optimal-policy test of Sec. 4.2 and the precision of Eq. 9
 are read as the greedy action on fresh images of each of the five levels
 (``probes_per_state`` each, tilts drawn as the human draws them, new camera noise). The
