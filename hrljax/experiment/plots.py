@@ -107,16 +107,29 @@ def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
     fig.savefig(ctx.out / f"{fig_spec.name}.png", dpi=120)
 
 
+def check_heatmap_axes(cell_settings: list[dict], fig_spec) -> None:
+    """A heatmap's ``x``, ``y`` and ``facet`` must be settings of every cell (a grid axis, or a
+    setting all cells share, drawn as an axis of one value); checked before anything runs."""
+    from hrljax.core.errors import SpecError, did_you_mean
+
+    if fig_spec.kind != "heatmap":
+        return
+    known = set.intersection(*(set(s) for s in cell_settings)) if cell_settings else set()
+    for axis in (fig_spec.x, fig_spec.y, fig_spec.facet):
+        if axis and axis not in known:
+            raise SpecError(f"figure '{fig_spec.name}': '{axis}' is not a setting of every cell"
+                            f"{did_you_mean(axis, sorted(known))}")
+
+
 def heatmap(ctx, prs: pd.DataFrame, fig_spec, column: str) -> None:
     """A ``kind = "heatmap"`` figure: the mean of a per-run statistic over two grid columns."""
     cells = ctx.select(fig_spec.where, f"figure '{fig_spec.name}'") if fig_spec.where else ctx.cells
-    for axis in (fig_spec.x, fig_spec.y, fig_spec.facet):
-        if axis and axis not in ctx.columns:
-            from hrljax.core.errors import SpecError
-
-            raise SpecError(f"figure '{fig_spec.name}': '{axis}' is not a grid column ({', '.join(ctx.columns)})")
+    check_heatmap_axes([c["settings"] for c in ctx.cells], fig_spec)
     keep = {c["index"] for c in cells}
     sub = prs[prs["cell"].isin(keep) & ~prs["nonfinite"]]
+    for axis in (fig_spec.x, fig_spec.y, fig_spec.facet):
+        if axis and axis not in sub.columns:  # a setting every cell shares: an axis of one value
+            sub = sub.assign(**{axis: ctx.cells[0]["settings"][axis]})
     facets = [None] if not fig_spec.facet else sorted(sub[fig_spec.facet].dropna().unique(), key=str)
     fig = Figure(figsize=(3.6 * len(facets) + 1.2, 3.6), layout="constrained")
     axes = fig.subplots(1, len(facets), squeeze=False, sharey=True)

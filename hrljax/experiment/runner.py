@@ -36,6 +36,7 @@ from hrljax.core import keys
 from hrljax.core.errors import SpecError
 from hrljax.experiment.cache import enable_compilation_cache
 from hrljax.experiment.grid import Grid, Group, resolve
+from hrljax.experiment.plots import check_heatmap_axes
 from hrljax.experiment.results import ResultStore, environment_record, metric_records
 from hrljax.experiment.spec import RUN_FIGURES, ExperimentSpec
 
@@ -272,6 +273,7 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
             from hrljax.experiment.policy import check_run_figure
 
             check_run_figure(grid, fig)
+        check_heatmap_axes([c.settings for c in grid.cells], fig)
     out = Path(opts.out) if opts.out is not None else Path("results") / spec.name
     environment = environment_record()  # the code and machine as the run starts (the tree may change while it runs)
     store = ResultStore(out, grid, fresh=opts.fresh)

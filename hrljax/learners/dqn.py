@@ -175,7 +175,9 @@ class DQN(Learner):
         return DQNState(params=params, target=params, loss_sum=jnp.float32(0.0), loss_n=jnp.float32(0.0))
 
     def act(self, key, ls: DQNState, obs, mask, hp):
-        """Eq. 4: a uniformly random action with probability epsilon, else the best."""
+        """Eq. 4: a uniformly random action with probability epsilon, else the best. The random
+        action is drawn over all actions: the table's five are always available (an env with
+        unavailable actions would need ``mask`` here, as ``greedy`` uses it)."""
         k_explore, k_action = jax.random.split(key)
         best = self.greedy(ls, obs, mask)
         random_action = jax.random.randint(k_action, (), 0, mask.shape[0])
