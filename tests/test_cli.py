@@ -71,10 +71,13 @@ BAD_REPORTING.append(('[[figure]]\nname = "pol"\nkind = "policy"\n',
                       "figure 'pol': env bag_shake (KinematicBagShake) cannot draw a trajectory"))
 BAD_REPORTING.append(('[[figure]]\nname = "course"\nkind = "trajectory"\n',
                       "figure 'course': env bag_shake cannot draw the course of a run"))
+BAD_REPORTING.append(('[[figure]]\nname = "hm"\nkind = "heatmap"\nmetric = "reward"\nx = "learner.alpah"\n'
+                      'y = "learner.gamma"\n',
+                      "figure 'hm': 'learner.alpah' is not a setting of every cell (did you mean 'learner.alpha'?)"))
 
 
 @pytest.mark.parametrize("extra,expected", BAD_REPORTING,
-                         ids=["ratio", "compare-metrics", "compare-paper", "policy", "trajectory"])
+                         ids=["ratio", "compare-metrics", "compare-paper", "policy", "trajectory", "heatmap"])
 def test_bad_reporting_is_caught_before_running(extra, expected, tmp_path, capsys):
     f = tmp_path / "bad.toml"
     f.write_text('[env]\nname = "bag_shake"\n[learner]\nname = "q_lambda"\n[trial]\nname = "episodic"\n' + extra)
@@ -104,3 +107,14 @@ def test_list_and_show(capsys):
 def test_table_of_a_missing_folder(tmp_path, capsys):
     assert main(["table", str(tmp_path / "nothing")]) == 2
     assert "not an hrljax results folder" in capsys.readouterr().err
+
+
+def test_a_heatmap_axis_may_be_a_setting_every_cell_shares(tmp_path):
+    """x = learner.alpha with alpha fixed: an axis of one value (it failed after running before)."""
+    f = tmp_path / "hm.toml"
+    f.write_text('[experiment]\nreplicates = 2\n[env]\nname = "bag_shake"\nmax_actions = 10\n[learner]\n'
+                 'name = "q_lambda"\ngamma = [0.5, 0.9]\n[trial]\nname = "episodic"\nepisodes = 3\n'
+                 '[[figure]]\nname = "hm"\nkind = "heatmap"\nmetric = "reward"\nx = "learner.alpha"\n'
+                 'y = "learner.gamma"\n')
+    assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o")]) == 0
+    assert (tmp_path / "o" / "hm.png").stat().st_size > 5_000

@@ -10,6 +10,7 @@ import pytest
 from hrljax.core import keys
 from hrljax.experiment import reduce
 from hrljax.experiment.grid import resolve
+from hrljax.experiment.plots import check_heatmap_axes
 from hrljax.experiment.policy import check_run_figure
 from hrljax.experiment.results import metric_records
 from hrljax.experiment.spec import RUN_FIGURES, available_experiments, load_spec
@@ -25,6 +26,7 @@ def test_experiment_file_resolves_and_reports(name):
     for fig in spec.figures:
         if fig.kind in RUN_FIGURES:
             check_run_figure(grid, fig)
+        check_heatmap_axes([c.settings for c in grid.cells], fig)
 
 
 def _program_and_params(spec, **where):
