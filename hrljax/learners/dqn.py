@@ -83,10 +83,10 @@ def feature_size(obs_shape, widths) -> int:
 def init_network(key, obs_shape, num_actions: int, widths=(16, 32, 256)):
     """LeCun-normal weights, zero biases; convolution kernels are HWIO."""
     c1, c2, hidden = widths
-    channels = obs_shape[2]
+    (_, k1, _), (_, k2, _) = LAYERS
     shapes = {
-        "conv1": (8, 8, channels, c1),
-        "conv2": (4, 4, c1, c2),
+        "conv1": (k1, k1, obs_shape[2], c1),
+        "conv2": (k2, k2, c1, c2),
         "dense": (feature_size(obs_shape, widths), hidden),
         "out": (hidden, num_actions),
     }

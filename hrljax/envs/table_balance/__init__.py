@@ -22,16 +22,17 @@ Readings (the paper leaves these open; each is a setting):
 
 * An episode is one tilt by the human followed by the robot's actions until the table is
   balanced (a terminal state: Eq. 6's "episode done at t + 1") or ``max_steps`` actions
-  (5; a time limit, bootstrapped). The human holds still meanwhile.
+  (3: room for two corrections; a time limit, bootstrapped). The human holds still
+  meanwhile.
 * The human's tilt. Each episode the human picks one of the five levels uniformly and
   tilts the table to its typical angle, 0, +-3.5 deg (the middle of 1-6 deg) or +-7 deg
   (the paper's table-balancing trials started at 7.47 and 8.2 deg, Table 3), give or
   take ``tilt_jitter_deg`` = 1 deg (uniform). With that jitter the matching action
   always balances the table (a residual of at most 1 deg), so the optimal policy of
   Sec. 4.2, "the appropriate robot action in each state", is the action of the same
-  name: ``a_up`` in ``up`` and so on. A larger jitter is a sloppier human, for whom no
-  fixed action always balances; the optimal policy is then still the matching one
-  (it balances most often) but not every episode can be won in one move.
+  name: ``a_up`` in ``up`` and so on. A larger jitter is a sloppier human, for whom one
+  move does not always level the table; the tests (``probes``) still count the matching
+  action as the best one, the paper's definition.
 * The heights of ``a_up``/``a_upup`` are taken from the same angles (3.5 and 7 deg); the
   paper's measured corrections, 2.34 and 6.81 deg (Table 3), are of the same size.
 * Geometry (table length 0.4 m, hip at mid-reach, camera placement) is in
@@ -51,8 +52,6 @@ episodic trial asks for them (``trial.eval_every``).
 """
 
 from __future__ import annotations
-
-import math
 
 import jax
 import jax.numpy as jnp
@@ -77,8 +76,8 @@ def table_balance_schema() -> Schema:
                doc="rows x columns of the camera image (the paper's best, 128 x 170, is the default)"),
         Choice("colour", "rgb", ("rgb", "grey"), static=True, source=f"{src} Table 1",
                doc="RGB or greyscale (BT.601 luma) image"),
-        Int("max_steps", 5, lo=1, hi=100, static=True, source="assumption",
-            doc="actions per episode before it ends unbalanced (the paper gives none)"),
+        Int("max_steps", 3, lo=1, hi=100, static=True, source="assumption",
+            doc="actions per episode before it ends unbalanced (the paper gives none; room for two corrections)"),
         Int("probes_per_state", 4, lo=1, hi=100, static=True, keyed=False, source="assumption",
             doc="test images per level for the optimal-policy test and precision (Sec. 4.2, Eq. 9)"),
         Float("up_deg", 3.5, lo=0.0, hi=30.0, unit="deg", source=f"{src} Sec. 4.1",
@@ -212,9 +211,3 @@ class TableBalance(Env):
         images = jax.vmap(lambda k, t: self.observe(k, t, params))(ks[1], tilts)
         return images, level_of(jnp.degrees(tilts), params)
 
-
-def typical_angles() -> dict[str, float]:
-    """The default typical tilt of each level in degrees (for pictures and docs)."""
-    sch = {s.name: s.default for s in table_balance_schema()}
-    return {lv: math.copysign(sch["upup_deg"] if i in (0, 4) else sch["up_deg"], i - 2) if i != 2 else 0.0
-            for i, lv in enumerate(LEVELS)}
