@@ -11,7 +11,7 @@ import pytest
 from scipy import stats
 
 from hrljax.core.errors import SpecError
-from hrljax.core.types import EnvSpec, Transition
+from hrljax.core.types import EnvSpec, EpisodeContext, Transition
 from hrljax.envs.table_balance import TableBalance, camera, level_of, nao_leg
 from hrljax.learners.dqn import DQN
 from hrljax.reference.dqn_numpy import DQNNumpy
@@ -48,7 +48,7 @@ def test_updates_match_the_numpy_reference_step_by_step():
             nobs, state, reward, done, info = step(jax.random.fold_in(key, 100 * episode + t), state, action, ep)
             tr = Transition(obs, jnp.int32(action), reward, nobs, done, info["truncated"], jnp.int32(0),
                             jnp.bool_(True), jnp.ones(5, bool), jnp.bool_(True))
-            grad_norm = float(optax_free_grad_norm(learner, ls, tr, hp))
+            grad_norm = float(unclipped_grad_norm(learner, ls, tr, hp))
             ls = update(ls, tr)
             losses.append(ref.update(np.asarray(obs), action, float(reward), np.asarray(nobs), bool(done)))
             clipped += grad_norm >= 0.6
@@ -62,7 +62,7 @@ def test_updates_match_the_numpy_reference_step_by_step():
             obs = nobs
             if bool(done):
                 break
-        ls, m = learner.end_episode(None, ls, type("C", (), {"index": jnp.int32(episode)})(), {}, hp)
+        ls, m = learner.end_episode(None, ls, EpisodeContext(jnp.int32(episode), 5), {}, hp)
         ref.end_episode(episode)
         assert float(m["loss"]) == pytest.approx(np.mean(losses), rel=1e-4)
         for name, layer in ref.target.items():
@@ -70,7 +70,7 @@ def test_updates_match_the_numpy_reference_step_by_step():
     assert min(clipped, unclipped, terminal, bootstrapped) > 0, (clipped, unclipped, terminal, bootstrapped)
 
 
-def optax_free_grad_norm(learner, ls, tr, hp):
+def unclipped_grad_norm(learner, ls, tr, hp):
     """The unclipped gradient's global norm (to know which case of Eq. 7 a step is in)."""
     from hrljax.learners.dqn import loss, td_target
 
