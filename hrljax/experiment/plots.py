@@ -108,8 +108,9 @@ def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
 
 
 def check_heatmap_axes(cell_settings: list[dict], fig_spec) -> None:
-    """A heatmap's ``x``, ``y`` and ``facet`` must be settings of every cell (a grid axis, or a
-    setting all cells share, drawn as an axis of one value); checked before anything runs."""
+    """A heatmap's ``x``, ``y`` and ``facet`` must be settings of every cell (a grid axis, a
+    setting that conditions vary, or one all cells share: an axis of one value); checked
+    before anything runs."""
     from hrljax.core.errors import SpecError, did_you_mean
 
     if fig_spec.kind != "heatmap":
@@ -128,8 +129,8 @@ def heatmap(ctx, prs: pd.DataFrame, fig_spec, column: str) -> None:
     keep = {c["index"] for c in cells}
     sub = prs[prs["cell"].isin(keep) & ~prs["nonfinite"]]
     for axis in (fig_spec.x, fig_spec.y, fig_spec.facet):
-        if axis and axis not in sub.columns:  # a setting every cell shares: an axis of one value
-            sub = sub.assign(**{axis: ctx.cells[0]["settings"][axis]})
+        if axis and axis not in sub.columns:  # a setting, not a grid column: each cell's own value
+            sub = sub.assign(**{axis: sub["cell"].map({c["index"]: c["settings"][axis] for c in ctx.cells})})
     facets = [None] if not fig_spec.facet else sorted(sub[fig_spec.facet].dropna().unique(), key=str)
     fig = Figure(figsize=(3.6 * len(facets) + 1.2, 3.6), layout="constrained")
     axes = fig.subplots(1, len(facets), squeeze=False, sharey=True)
