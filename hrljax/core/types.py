@@ -131,12 +131,9 @@ class Component:
 class Env(Component, abc.ABC):
     kind = "env"
     metrics: ClassVar[tuple[MetricSpec, ...]] = ()
-    has_probes: ClassVar[bool] = False  # ``probes`` gives test observations with their best actions
-
-    def probes(self, key, params):
-        """``(obs[P, ...], best_action[P])``: observations on which a learned policy is tested
-        (the episodic trial's ``precision`` and ``optimal``). Only where ``has_probes``."""
-        raise NotImplementedError
+    # None, or a method ``probes(key, params) -> (obs[P, ...], best_action[P])``: observations
+    # on which a learned policy is tested (the episodic trial's ``precision`` and ``optimal``)
+    probes: ClassVar = None
 
     @property
     @abc.abstractmethod

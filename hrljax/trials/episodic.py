@@ -11,7 +11,7 @@ R_n of Eq. 7), ``steps`` (actions taken), every metric the environment declares
 (aggregated over the steps taken as the environment says: summed, or its last value)
 and every metric the learner returns from ``end_episode``.
 
-Tested policies. Where the environment has probes (``Env.has_probes``: test observations
+Tested policies. Where the environment has probes (``Env.probes``: test observations
 with their best actions, the table-balancing paper's test images), the learner's greedy
 policy is tested on fresh probes after every ``eval_every``-th episode and after the last:
 ``precision`` is the share of probes on which it takes the best action (the table-balancing
@@ -83,7 +83,7 @@ class EpisodicTrial(Trial):
         return static
 
     def metric_specs(self, env, learner):
-        probes = PROBE_METRICS if env.has_probes else ()
+        probes = PROBE_METRICS if env.probes is not None else ()
         return BASE_METRICS + tuple(env.metrics) + tuple(learner.metrics) + probes
 
     def make(self, env, learner, advisor=None, return_state=False):
@@ -161,7 +161,7 @@ class EpisodicTrial(Trial):
             def body(carry, e):
                 lstate, tested = carry
                 lstate, metrics = run_episode(run_key, lstate, e, ep, lp)
-                if env.has_probes:
+                if env.probes is not None:
                     due = ((e + 1) % eval_every == 0) | (e == n_episodes - 1)
                     tkey = keys.stream(keys.episode_key(run_key, e), keys.EVAL)
                     tested = lax.cond(due, lambda: test_policy(tkey, lstate, ep), lambda: tested)

@@ -133,7 +133,6 @@ class TableBalance(Env):
     name = "table_balance"
     schema = table_balance_schema()
     summary = "a NAO levels a table a human tilts, from its camera's images (table-balancing paper)"
-    has_probes = True
     metrics = (
         MetricSpec("balanced", "last", "the table was balanced when the episode ended", "", +1),
         MetricSpec("tilt_deg", "last", "|tilt| of the table when the episode ended", "deg", -1),
