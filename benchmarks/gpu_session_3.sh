@@ -15,8 +15,10 @@
 #            human (256 each) in the time left (REPRODUCE.md section 4)
 #   phase 8: DQN table balancing, Table 2 at the paper's size (3 policies x 20 runs x 50 000
 #            episodes, 128 x 170 RGB: one chunk of 60 runs, 150 000 sequential moves; its time
-#            on a GPU is not known, so it gets the whole call) (REPRODUCE.md section 5)
-#   phase 9: DQN Table 1 (six programs of 30 runs); a rerun resumes what a cut-off call left
+#            on a GPU is not known, so it gets the whole call; its runs are saved every 5 000
+#            episodes, so rerunning the phase on the same warm machine continues a cut-off
+#            call) (REPRODUCE.md section 5)
+#   phase 9: DQN Table 1 (six programs of 30 runs); a rerun continues what a cut-off call left
 # 2026-12-14 on one H100, with the MJX numerics of that morning (two Newton iterations,
 # table friction): the benchmark 74 s, CQ vs Q on MJX as two programs
 # (cq_lambda_vs_q_lambda --set env.backend=mjx) 383 s, phase 2 190 s, phase 3 85 s.
@@ -61,8 +63,8 @@ case "$phase" in
 5) source /tmp/hrljax_best.sh; cq_vs_q 560 ;;
 7) run 300 python3 -m hrljax.cli run itbf_wall_following --quiet --out gpu_results/itbf_wall_following
    run $((585 - SECONDS)) python3 -m hrljax.cli run itbf_human_kinds --quiet --out gpu_results/itbf_human_kinds ;;
-8) run 585 python3 -m hrljax.cli run dqn_table_exploration --quiet --out gpu_results/dqn_table_exploration ;;
-9) run 585 python3 -m hrljax.cli run dqn_table_images --quiet --out gpu_results/dqn_table_images ;;
+8) run 585 python3 -m hrljax.cli run dqn_table_exploration --checkpoint-every 5000 --out gpu_results/dqn_table_exploration ;;
+9) run 585 python3 -m hrljax.cli run dqn_table_images --checkpoint-every 5000 --out gpu_results/dqn_table_images ;;
 6) run 130 python3 benchmarks/bench_mjx.py --runs 1,1000,2000,10000,32000 --repeats 1 --out "$OUT/bench_mjx.json"
    cp "$OUT/bench_mjx.json" /tmp/var/default.json
    variant cmdbuf "$cmdbuf" --actions 20 --repeats 1  # as the benchmark measured the default
@@ -70,5 +72,5 @@ case "$phase" in
    cq_vs_q $((585 - SECONDS)) ;;
 esac
 } > "$log" 2>&1
-tar czf "$OUT/gpu_results_$phase.tgz" --exclude='runs.parquet' --exclude='done.parquet' gpu_results
+tar czf "$OUT/gpu_results_$phase.tgz" --exclude='runs.parquet' --exclude='done.parquet' --exclude='partial' gpu_results
 grep -E "^== |^N=|x NumPy|results in" "$log" | head -40

@@ -41,6 +41,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--out", type=Path, default=None, metavar="DIR", help="results folder (default results/<name>)")
     r.add_argument("--chunk-size", type=int, default=None, metavar="N", help="runs per compiled call")
     r.add_argument("--max-memory", default=None, metavar="SIZE", help="memory budget per device, e.g. 8GB")
+    r.add_argument("--checkpoint-every", type=int, default=None, metavar="EPISODES",
+                   help="save runs in progress every EPISODES episodes (0: never; default: the experiment's "
+                        "checkpoint_every)")
     r.add_argument("--fresh", action="store_true", help="replace results already in --out")
     r.add_argument("--quiet", action="store_true", help="no progress output")
     r.add_argument("--distributed", action="store_true",
@@ -125,6 +128,8 @@ def cmd_run(args) -> int:
 
     if args.seeds is not None and args.seeds < 1:
         raise SpecError(f"--seeds {args.seeds}: must be at least 1")
+    if args.checkpoint_every is not None and args.checkpoint_every < 0:
+        raise SpecError(f"--checkpoint-every {args.checkpoint_every}: must be 0 (never) or a number of episodes")
     spec = load_spec(args.experiment, overrides=args.set, replicates=args.seeds, seed=args.seed)
     if args.distributed:
         import jax
@@ -132,12 +137,13 @@ def cmd_run(args) -> int:
         jax.distributed.initialize()
     opts = RunOptions(out=args.out, chunk_size=args.chunk_size,
                       max_memory=parse_memory(args.max_memory) if args.max_memory else None,
-                      fresh=args.fresh, progress=not args.quiet)
+                      fresh=args.fresh, progress=not args.quiet, checkpoint_every=args.checkpoint_every)
     console = _console()
     try:
         result = run_experiment(spec, opts, console=console)
     except KeyboardInterrupt:
-        print("\ninterrupted: finished chunks are saved; rerun the same command to compute only the rest",
+        print("\ninterrupted: finished chunks (and checkpoints of runs in progress) are saved; rerun the same "
+              "command to compute only the rest",
               file=sys.stderr)
         return 130
     text = (result.out / "summary.md").read_text()

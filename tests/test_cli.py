@@ -22,6 +22,8 @@ BAD = [
     (["--set", "learner.alpha=0"], ["learner.alpha = 0", "(0, 1]"]),
     (["--set", "env.n_objects=2.5"], ["env.n_objects", "whole number"]),
     (["--chunk-size", "0"], ["--chunk-size", ">= 1"]),
+    (["--checkpoint-every", "-1"], ["--checkpoint-every -1", "0 (never) or a number of episodes"]),
+    (["--checkpoint-every", "7", "--set", "trial.episodes=53"], ["checkpoint_every = 7", "divides trial.episodes = 53"]),
     (["--max-memory", "lots"], ["--max-memory", "8GB"]),
     (["--max-memory", "inf"], ["--max-memory", "positive, finite"]),
     (["--set", 'experiment.pair_over=["env.reward_timng"]'], ["experiment.pair_over", "did you mean 'env.reward_timing'"]),

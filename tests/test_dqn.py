@@ -208,6 +208,32 @@ def test_runs_are_batch_invariant_and_deterministic():
     assert np.ptp(np.asarray(batched(keys[:5], params)["reward"])) > 0  # the runs differ: the keys reach them
 
 
+def test_a_run_cut_into_segments_is_the_whole_run():
+    """The runner's checkpoints (``Trial.segments``): three segments of two episodes, chained
+    through their carry, give the whole run's rows bit for bit, with policy tests (every
+    third episode) and blocks of two episodes falling across the cuts."""
+    env, learner, trial = small_trial()
+    params = params_of(env, learner, trial, epsilon=0.3, alpha=0.02)
+    keys = jax.random.split(jax.random.key(5), 4)
+    whole = jax.jit(jax.vmap(trial.make(env, learner, None), in_axes=(0, None)))(keys, params)
+    init, segment, length = trial.segments(env, learner, None, 3)
+    assert length == 2  # the longest piece of at most 3 episodes in whole blocks of 2 that divides 6
+    carry = jax.jit(jax.vmap(init, in_axes=(0, None)))(keys, params)
+    piece = jax.jit(jax.vmap(segment, in_axes=(0, None, 0, None)))
+    parts = []
+    for start in (0, 2, 4):
+        carry, rows = piece(keys, params, carry, jnp.int32(start))
+        parts.append(rows)
+    assert {k: v.shape for k, v in parts[0].items()}["precision"] == (4, 1)  # one block per segment
+    for k in whole:
+        np.testing.assert_array_equal(np.concatenate([np.asarray(p[k]) for p in parts], axis=1),
+                                      np.asarray(whole[k]), err_msg=k)
+    assert np.asarray(whole["precision"])[:, -1].max() > 0  # the tests ran
+    for bad in (1, 0):  # less than a block
+        with pytest.raises(SpecError, match=f"experiment.checkpoint_every = {bad} is not allowed"):
+            trial.segments(env, learner, None, bad)
+
+
 def test_the_policy_test_is_the_final_policy_on_fresh_probes():
     """``precision``/``optimal`` after the last episode are the final greedy policy on the
     probes of that episode's evaluation key; between tests they hold the last value."""

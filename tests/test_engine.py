@@ -264,3 +264,62 @@ def test_blocks_of_episodes_are_means_and_count_their_steps(tmp_path):
     assert meta["time"] <= meta["finished"]
     with pytest.raises(SpecError, match="trial.episodes = 6 is not a multiple of trial.block = 4"):
         run_experiment(load_spec(tiny(trial__block=4)), RunOptions(out=tmp_path / "bad", progress=False))
+
+
+def test_an_interrupted_chunk_continues_from_its_last_checkpoint(tmp_path, monkeypatch):
+    """``experiment.checkpoint_every = 2`` on runs of 6 episodes, chunks of 4: interrupted
+    just after the second chunk saved its state at episode 2, the rerun (with two more
+    replicates) continues that chunk from episode 3 instead of starting it again, deletes
+    its checkpoint once it is written, and the folder equals an uninterrupted run's."""
+    import io
+
+    from rich.console import Console
+
+    from hrljax.experiment.results import ResultStore
+
+    ref = run(tmp_path, "ref", tiny(experiment__replicates=10))
+    raw = tiny(experiment__checkpoint_every=2, experiment__min_chunk_cpu=4)
+    out = tmp_path / "cut"
+    saved = []
+    save = ResultStore.save_partial
+
+    def save_then_stop(self, *args):
+        save(self, *args)
+        saved.append(args[4])  # the next episode to run
+        if len(saved) == 3:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(ResultStore, "save_partial", save_then_stop)
+    with pytest.raises(KeyboardInterrupt):
+        run_experiment(load_spec(raw), RunOptions(out=out, progress=False))
+    assert saved == [2, 4, 2]  # chunk 1 at episodes 2 and 4 (then written), chunk 2 at 2
+    assert len(list((out / "partial").glob("g000-*.npz"))) == 1
+    monkeypatch.undo()
+
+    log = io.StringIO()
+    result = run_experiment(load_spec(raw, replicates=10), RunOptions(out=out),
+                            console=Console(file=log, width=200))
+    assert result.skipped_runs == 4
+    assert "from episode 3" in log.getvalue()
+    assert [(t.chunk_size, t.chunks) for t in result.timings] == [(4, 2)]  # the saved chunk, then 2 new runs
+    assert not list((out / "partial").iterdir())
+    pd.testing.assert_frame_equal(ref, read_runs(out))
+
+
+def test_checkpoints_are_refused_where_they_cannot_be_made(tmp_path):
+    """Bad ``checkpoint_every`` values are named before anything compiles; one that does not
+    divide the episodes checkpoints at the nearest divisor below it."""
+    from hrljax.trials.episodic import EpisodicTrial
+
+    trial = EpisodicTrial({"episodes": 50_000, "block": 100})
+    assert [trial.segment_length(n) for n in (5000, 3000, 10**6, 100)] == [5000, 2500, 50_000, 100]
+    with pytest.raises(SpecError, match="experiment.checkpoint_every = 0 is out of range"):
+        load_spec(tiny(experiment__checkpoint_every=0))
+    with pytest.raises(SpecError, match="experiment.checkpoint_every = 4 is not allowed: no whole number of "
+                                        r"trial.block = 1 episodes between 2 and 4 divides trial.episodes = 7"):
+        run_experiment(load_spec(tiny(experiment__checkpoint_every=4, trial__episodes=7)),
+                       RunOptions(out=tmp_path / "a", progress=False))
+    with pytest.raises(SpecError, match="experiment.checkpoint_every: the lifelong trial cannot"):
+        run_experiment(load_spec("itbf_wall_following", replicates=1), RunOptions(
+            out=tmp_path / "b", progress=False, checkpoint_every=2))
+    assert not (tmp_path / "a" / "spec.json").exists()

@@ -53,6 +53,11 @@ def test_sharded_equals_unsharded(tmp_path):
 
     assert json.loads((tmp_path / "four" / "meta.json").read_text())["device_count"] == 4
     pd.testing.assert_frame_equal(read_runs(tmp_path / "one"), read_runs(tmp_path / "four"))
+    # runs checkpointed every 3 episodes: the carry sharded between the segment programs
+    saved = cli(["run", str(exp), "--quiet", "--out", str(tmp_path / "saved"), "--chunk-size", "8",
+                 "--checkpoint-every", "3"], devices=4)
+    assert saved.returncode == 0, saved.stderr
+    pd.testing.assert_frame_equal(read_runs(tmp_path / "one"), read_runs(tmp_path / "saved"))
 
 
 def test_resume_after_sigkill_equals_uninterrupted(tmp_path):

@@ -187,6 +187,10 @@ class Advisor(Component):
 class Trial(Component, abc.ABC):
     kind = "trial"
     traces: ClassVar[bool] = False  # make(..., trace_steps=N) records a run's course (trajectory figures)
+    # None, or a method ``segments(env, learner, advisor, every) -> (init, segment, length)``
+    # that cuts a run into pieces of ``length`` <= ``every`` episodes with the same numbers, so
+    # the runner can save runs in progress (``experiment.checkpoint_every``; EpisodicTrial)
+    segments: ClassVar = None
 
     @property
     def episodes_per_row(self) -> int:

@@ -12,6 +12,9 @@ Layout of ``--out DIR`` (default ``results/<experiment>/``)::
     summary.csv/.md    the convergence table (see :mod:`hrljax.experiment.reduce`)
     problems.csv       runs that produced NaN/inf, with their cell and replicate
     meta.json          versions, device, git commit, experiment file hash, precision, timing
+    partial/           runs in progress (``experiment.checkpoint_every``): one file per chunk
+                       with its runs' state after their last saved episode; deleted when
+                       the chunk is written
 
 Chunks are written as they finish, each as a pair of part files with the same name in
 ``runs.parquet/`` and ``done.parquet/``, each written to a hidden temporary file and
@@ -20,6 +23,10 @@ when its ``done`` part exists; on reopening, a ``runs`` part without its ``done`
 (a kill between the two renames) is deleted. Rerunning the same command therefore
 computes exactly the missing runs, and because every run's numbers depend only on its
 key and settings (never on its chunk) the final folder equals an uninterrupted run's.
+
+A chunk of long runs (``experiment.checkpoint_every``) also saves its state after every
+checkpoint segment (``partial/``, written the same way); a rerun starts that chunk again
+from its last saved episode, so an interruption loses at most one segment of it.
 """
 
 from __future__ import annotations
@@ -31,6 +38,7 @@ import platform
 import shutil
 import subprocess
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -46,6 +54,7 @@ RUNS = "runs.parquet"
 DONE = "done.parquet"
 SPEC = "spec.json"
 META = "meta.json"
+PARTIAL = "partial"
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
@@ -55,6 +64,36 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
+
+
+def atomic_write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    with open(tmp, "wb") as f:
+        np.savez(f, **arrays)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def runs_digest(cell_ids: np.ndarray, replicates: np.ndarray) -> str:
+    """A chunk's name: which runs it holds, in order."""
+    ids = np.stack([np.asarray(cell_ids, np.int64), np.asarray(replicates, np.int64)])
+    return hashlib.sha1(ids.tobytes()).hexdigest()[:16]
+
+
+@dataclass
+class Partial:
+    """A chunk in progress: its runs (``cell_ids[i]`` x ``replicates[i]``), the padded size
+    it was compiled at, the first episode still to run, its carry's leaves and the metric
+    rows computed so far."""
+
+    path: Path
+    cell_ids: np.ndarray
+    replicates: np.ndarray
+    size: int
+    next_episode: int = 0
+    carry: list[np.ndarray] = field(default_factory=list)
+    metrics: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def atomic_write_text(path: Path, text: str) -> None:
@@ -131,6 +170,7 @@ class ResultStore:
         self.grid = grid
         self.runs_dir = self.out / RUNS
         self.done_dir = self.out / DONE
+        self.partial_dir = self.out / PARTIAL
         self.metric_names = [m["name"] for m in metric_records(grid)]
         identity = grid_identity(grid)
         spec_path = self.out / SPEC
@@ -150,11 +190,12 @@ class ResultStore:
         self.out.mkdir(parents=True, exist_ok=True)
         self.runs_dir.mkdir(exist_ok=True)
         self.done_dir.mkdir(exist_ok=True)
+        self.partial_dir.mkdir(exist_ok=True)
         atomic_write_text(spec_path, json.dumps(spec_record(grid), indent=1, default=repr))
         self._drop_orphans()
 
     def clear(self) -> None:
-        for name in (RUNS, DONE):
+        for name in (RUNS, DONE, PARTIAL):
             shutil.rmtree(self.out / name, ignore_errors=True)
         for name in ("summary.csv", "summary.md", "problems.csv", META):
             (self.out / name).unlink(missing_ok=True)
@@ -164,7 +205,7 @@ class ResultStore:
         for p in self.runs_dir.glob("part-*.parquet"):
             if p.name not in done:
                 p.unlink()
-        for d in (self.runs_dir, self.done_dir):
+        for d in (self.runs_dir, self.done_dir, self.partial_dir):
             for p in d.glob(".*.tmp-*"):
                 p.unlink()
 
@@ -204,8 +245,7 @@ class ResultStore:
                 bad_names[i].append(name)
         for name in self.metric_names:  # every part has every column: a dataset reader keeps them all
             cols.setdefault(name, np.full(n * n_ep, np.nan, np.float32))
-        digest = hashlib.sha1(np.stack([cell_id, reps.astype(np.int64)]).tobytes()).hexdigest()[:16]
-        part = f"part-g{group_index:03d}-{digest}.parquet"
+        part = f"part-g{group_index:03d}-{runs_digest(cell_id, reps)}.parquet"
         runs = pa.table({k: (pa.array(list(v)) if v.dtype == object else pa.array(v)) for k, v in cols.items()})
         atomic_write_parquet(self.runs_dir / part, runs)
         done = pa.table({
@@ -214,6 +254,44 @@ class ResultStore:
         })
         atomic_write_parquet(self.done_dir / part, done)
         return int(bad.sum())
+
+    # -- runs in progress -------------------------------------------------------------
+    def partial_path(self, group_index: int, cell_ids, replicates) -> Path:
+        """Where the chunk of these runs keeps its state while in progress."""
+        return self.partial_dir / f"g{group_index:03d}-{runs_digest(cell_ids, replicates)}.npz"
+
+    def partials(self, group_index: int) -> list[Partial]:
+        """The group's chunks in progress (runs and size only; :meth:`load_partial` reads the rest)."""
+        found = []
+        for path in sorted(self.partial_dir.glob(f"g{group_index:03d}-*.npz")):
+            try:
+                with np.load(path) as z:
+                    found.append(Partial(path, z["cell_id"], z["replicate"], int(z["size"])))
+            except (OSError, ValueError, KeyError):  # unreadable: it cannot be continued
+                path.unlink(missing_ok=True)
+        return found
+
+    @staticmethod
+    def load_partial(path: Path) -> Partial | None:
+        """The saved state of a chunk in progress, or None where there is none."""
+        try:
+            with np.load(path) as z:
+                return Partial(path, z["cell_id"], z["replicate"], int(z["size"]), int(z["next_episode"]),
+                               [z[f"c{i}"] for i in range(int(z["n_carry"]))],
+                               {k[2:]: z[k] for k in z.files if k.startswith("m_")})
+        except (OSError, ValueError, KeyError):
+            return None
+
+    def save_partial(self, group_index: int, cell_ids, replicates, size: int, next_episode: int,
+                     carry: list[np.ndarray], metrics: dict[str, np.ndarray]) -> None:
+        arrays = {"cell_id": np.asarray(cell_ids, np.int64), "replicate": np.asarray(replicates, np.int64),
+                  "size": np.int64(size), "next_episode": np.int64(next_episode), "n_carry": np.int64(len(carry))}
+        arrays.update({f"c{i}": np.asarray(leaf) for i, leaf in enumerate(carry)})
+        arrays.update({f"m_{k}": np.asarray(v) for k, v in metrics.items()})
+        atomic_write_npz(self.partial_path(group_index, cell_ids, replicates), arrays)
+
+    def drop_partial(self, group_index: int, cell_ids, replicates) -> None:
+        self.partial_path(group_index, cell_ids, replicates).unlink(missing_ok=True)
 
     def write_meta(self, meta: dict[str, Any]) -> None:
         atomic_write_text(self.out / META, json.dumps(meta, indent=1, default=repr))

@@ -13,7 +13,10 @@ For every group of cells that share their static settings (:mod:`hrljax.experime
    DESIGN.md property 4). The last chunk is padded to the same size so there is one
    compilation per group;
 4. each finished chunk is written at once (:class:`~hrljax.experiment.results.ResultStore`),
-   so an interrupted sweep resumes with only the missing runs (property 5).
+   so an interrupted sweep resumes with only the missing runs (property 5);
+5. with ``experiment.checkpoint_every`` (or ``--checkpoint-every``), a chunk of long runs
+   is run as a chain of programs of that many episodes (``Trial.segments``: the same
+   numbers), its state saved after each, and a rerun continues it from the last save.
 """
 
 from __future__ import annotations
@@ -57,6 +60,7 @@ class RunOptions:
     max_memory: int | None = None
     fresh: bool = False
     progress: bool = True
+    checkpoint_every: int | None = None  # episodes; None: the experiment's; 0: no checkpoints
 
 
 @dataclass
@@ -129,17 +133,33 @@ def memory_budget(max_memory: int | None, mesh: Mesh) -> int:
 
 
 class Program:
-    """``jit(vmap(run))`` of one group's trial, sharded along the run axis."""
+    """``jit(vmap(run))`` of one group's trial, sharded along the run axis; with ``segments``
+    (``Trial.segments``' ``(init, segment)`` and its length in episodes), the run's first
+    program ``init`` and the segment program that is called once per checkpoint."""
 
-    def __init__(self, trial_fn, mesh: Mesh):
+    def __init__(self, trial_fn, mesh: Mesh, segments=None):
         self.mesh = mesh
         self.n_dev = mesh.devices.size
         self.sharding = NamedSharding(mesh, P("runs"))
+        self.segment_length = None
+        if segments is None:
+            def run(seed, key_id, replicate, params):
+                return trial_fn(keys.run_key(seed, key_id, replicate), params)
 
-        def run(seed, key_id, replicate, params):
-            return trial_fn(keys.run_key(seed, key_id, replicate), params)
+            self.fn = jax.jit(jax.vmap(run), in_shardings=self.sharding, out_shardings=self.sharding)
+        else:
+            init, segment, self.segment_length = segments
 
-        self.fn = jax.jit(jax.vmap(run), in_shardings=self.sharding, out_shardings=self.sharding)
+            def first(seed, key_id, replicate, params):
+                return init(keys.run_key(seed, key_id, replicate), params)
+
+            def piece(seed, key_id, replicate, params, carry, start):
+                return segment(keys.run_key(seed, key_id, replicate), params, carry, start)
+
+            self.init_fn = jax.jit(jax.vmap(first), in_shardings=self.sharding, out_shardings=self.sharding)
+            sh = self.sharding
+            self.fn = jax.jit(jax.vmap(piece, in_axes=(0, 0, 0, 0, 0, None)),
+                              in_shardings=(sh, sh, sh, sh, sh, NamedSharding(mesh, P())), out_shardings=sh)
         self.compiled = None
         self.chunk = 0
 
@@ -147,7 +167,11 @@ class Program:
         return jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=self.sharding), host_inputs)
 
     def compile(self, host_inputs):
-        return self.fn.lower(*self.abstract(host_inputs)).compile()
+        args = self.abstract(host_inputs)
+        if self.segment_length is not None:
+            carry = jax.eval_shape(self.init_fn, *args)
+            args = (*args, self.abstract(carry), jax.ShapeDtypeStruct((), jnp.int32))
+        return self.fn.lower(*args).compile()
 
     def to_device(self, host_inputs):
         def put(x):
@@ -155,13 +179,16 @@ class Program:
 
         return jax.tree.map(put, host_inputs)
 
-    def __call__(self, host_inputs) -> dict[str, np.ndarray]:
-        out = self.compiled(*self.to_device(host_inputs))
+    @staticmethod
+    def to_host(out):
         if jax.process_count() > 1:
             from jax.experimental import multihost_utils
 
             out = multihost_utils.process_allgather(out, tiled=True)
         return jax.tree.map(np.asarray, out)
+
+    def __call__(self, host_inputs) -> dict[str, np.ndarray]:
+        return self.to_host(self.compiled(*self.to_device(host_inputs)))
 
 
 def compiled_bytes(compiled) -> int | None:
@@ -213,10 +240,11 @@ class Inputs:
     def __len__(self):
         return len(self.rows)
 
-    def chunk(self, start: int, size: int):
-        """Inputs of runs ``[start, start + size)``, padded by repeating the last run."""
-        idx = np.arange(start, start + size)
-        idx = np.minimum(idx, len(self) - 1)
+    def chunk(self, start: int, size: int, n: int | None = None):
+        """Inputs of runs ``[start, start + n)`` (``n`` = ``size`` or up to the last run),
+        padded to ``size`` by repeating the last of them."""
+        n = min(size, len(self) - start) if n is None else n
+        idx = np.minimum(np.arange(start, start + size), start + n - 1)
         params = self.group.stacked_params(self.rows[idx])
         return (
             np.full(size, self.seed, np.uint32),
@@ -228,26 +256,35 @@ class Inputs:
     def cells(self, start: int, n: int):
         return [self.group.cells[r] for r in self.rows[start:start + n]]
 
+    def ids(self, start: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """(cell_id, replicate) of runs ``[start, start + n)``: the chunk's identity on disk."""
+        return (np.array([c.cell_id for c in self.cells(start, n)], np.int64),
+                self.reps[start:start + n].astype(np.int64))
+
 
 def plan_chunk(program: Program, inputs: Inputs, opts: RunOptions, log,
-               min_chunk_cpu: int | None = None) -> tuple[int, int | None, float]:
-    """Compile at the wanted chunk size and shrink it until it fits the memory budget."""
+               min_chunk_cpu: int | None = None, size: int | None = None) -> tuple[int, int | None, float]:
+    """Compile at the wanted chunk size (``size``: this one, that of a chunk in progress)
+    and shrink it until it fits the memory budget."""
     n_dev = program.n_dev
     budget = memory_budget(opts.max_memory, program.mesh)
-    size = wanted_chunk(len(inputs), n_dev, opts.chunk_size, program.mesh.devices.flat[0].platform, min_chunk_cpu)
+    fixed = opts.chunk_size is not None or size is not None
+    if size is None:
+        size = wanted_chunk(len(inputs), n_dev, opts.chunk_size, program.mesh.devices.flat[0].platform,
+                            min_chunk_cpu)
     t0 = time.perf_counter()
     for _ in range(6):
         compiled = program.compile(inputs.chunk(0, size))
         per_device = compiled_bytes(compiled)  # memory_analysis is per device under SPMD
-        if per_device is None or per_device <= budget or opts.chunk_size is not None or size <= n_dev:
+        if per_device is None or per_device <= budget or fixed or size <= n_dev:
             break
         shrink = max(n_dev, (int(size * budget / per_device * 0.9) // n_dev) * n_dev)
         log(f"  a chunk of {size} runs needs {per_device / 2**20:.0f} MiB per device, over the "
             f"{budget / 2**20:.0f} MiB budget: trying {shrink}")
         size = shrink
     if per_device is not None and per_device > budget:
-        if opts.chunk_size is not None:
-            log(f"  warning: --chunk-size {size} needs {per_device / 2**20:.0f} MiB per device, more "
+        if fixed:
+            log(f"  warning: a chunk of {size} runs needs {per_device / 2**20:.0f} MiB per device, more "
                 f"than the {budget / 2**20:.0f} MiB budget")
         else:
             raise SpecError(
@@ -258,6 +295,56 @@ def plan_chunk(program: Program, inputs: Inputs, opts: RunOptions, log,
     return size, per_device, time.perf_counter() - t0
 
 
+def resumable_partial(store: ResultStore, group: Group, todo: list[tuple[int, int]], n_dev: int, log):
+    """The group's chunk in progress that this run can continue (all its runs still to do,
+    its size a multiple of the devices) and its runs as ``(row in group.cells, replicate)``;
+    or None. Chunks in progress that cannot be continued are deleted."""
+    row_of = {cell.cell_id: row for row, cell in enumerate(group.cells)}
+    wanted = set(todo)
+    found = None
+    for partial in store.partials(group.index):
+        runs = [(row_of.get(int(c)), int(r)) for c, r in zip(partial.cell_ids, partial.replicates)]
+        if found is None and all(r in wanted for r in runs) and partial.size % n_dev == 0:
+            found = partial, runs
+        else:
+            log(f"  {partial.path.name}: a chunk in progress that this run does not continue; deleted")
+            partial.path.unlink(missing_ok=True)
+    return found
+
+
+def run_segments(program: Program, host_inputs, store: ResultStore, group_index: int, ids, episodes: int,
+                 bar, n: int, log) -> dict[str, np.ndarray]:
+    """One chunk as a chain of segment programs, its state saved after each but the last;
+    continued from the chunk's saved state where there is one that fits the program."""
+    length = program.segment_length
+    dev_inputs = program.to_device(host_inputs)
+    shapes = jax.eval_shape(program.init_fn, *program.abstract(host_inputs))
+    saved = store.load_partial(store.partial_path(group_index, *ids))
+    parts, start = [], 0
+    if saved is not None:
+        fits = [(a.shape, a.dtype) for a in saved.carry] == [(a.shape, a.dtype) for a in jax.tree.leaves(shapes)]
+        if fits:
+            carry = program.to_device(jax.tree.unflatten(jax.tree.structure(shapes), saved.carry))
+            parts, start = [saved.metrics], saved.next_episode
+            log(f"  continuing {saved.path.name} from episode {start + 1}")
+            bar.advance(n * start / episodes)
+        else:
+            log(f"  {saved.path.name}: saved by other code (its state does not fit this program); started again")
+    if not parts:
+        carry = program.init_fn(*dev_inputs)
+    while start < episodes:
+        carry, metrics = program.compiled(*dev_inputs, carry, jnp.int32(start))
+        parts.append(program.to_host(metrics))
+        start += length
+        if start < episodes:
+            parts = [{k: np.concatenate([p[k] for p in parts], axis=1) for k in parts[-1]}]
+            host_carry = jax.tree.leaves(program.to_host(carry))
+            if jax.process_index() == 0:
+                store.save_partial(group_index, *ids, program.chunk, start, host_carry, parts[0])
+        bar.advance(n * length / episodes)
+    return {k: np.concatenate([p[k] for p in parts], axis=1) for k in parts[-1]}
+
+
 def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console=None) -> RunResult:
     """Run every missing run of ``spec`` and write the results folder (see results.py)."""
     from hrljax.experiment import reduce
@@ -266,6 +353,14 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
     opts = opts or RunOptions()
     enable_compilation_cache()
     grid = resolve(spec)
+    checkpoint_every = spec.checkpoint_every if opts.checkpoint_every is None else opts.checkpoint_every
+    if checkpoint_every:  # every program can be cut so, before anything compiles
+        for group in grid.groups:
+            comps = group.build()
+            if comps["trial"].segments is None:
+                raise SpecError(f"experiment.checkpoint_every: the {comps['trial'].name} trial cannot save runs "
+                                "in progress (only episodic trials can); leave it out")
+            comps["trial"].segments(comps["env"], comps["learner"], comps.get("advisor"), checkpoint_every)
     reduce.validate_reporting([m["name"] for m in metric_records(grid)], spec.table, spec.claims, spec.compares,
                               spec.figures)
     for fig in spec.figures:
@@ -296,19 +391,39 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
         for group, todo in zip(grid.groups, todo_by_group):
             if not todo:
                 continue
-            program = Program(group.trial(), mesh)
+            comps = group.build()
+            segments = None
+            if checkpoint_every:
+                segments = comps["trial"].segments(comps["env"], comps["learner"], comps.get("advisor"),
+                                                   checkpoint_every)
+                progress.log(f"  program {group.index + 1}: runs in progress saved every {segments[2]} episodes")
+            program = Program(None if segments else group.trial(), mesh, segments)
+            resumed = resumable_partial(store, group, todo, mesh.devices.size, progress.log) if segments else None
+            if resumed is not None:  # its runs first, in its order: they are the first chunk
+                resumed, first = resumed
+                taken = set(first)
+                todo = first + [r for r in todo if r not in taken]
             inputs = Inputs(grid, group, todo)
             bar.status(f"compiling program {group.index + 1}/{len(grid.groups)} ({group.describe()})")
-            size, nbytes, compile_s = plan_chunk(program, inputs, opts, progress.log, spec.min_chunk_cpu)
+            size, nbytes, compile_s = plan_chunk(program, inputs, opts, progress.log, spec.min_chunk_cpu,
+                                                 size=resumed.size if resumed is not None else None)
             timing = GroupTiming(group.index, group.describe(), len(inputs), size,
                                  math.ceil(len(inputs) / size), compile_s, 0.0, nbytes)
             bar.status(f"running program {group.index + 1}/{len(grid.groups)}: {size} runs per chunk")
             steps = 0.0
-            per_row = group.build()["trial"].episodes_per_row  # a row's steps are a mean over its episodes
-            for start in range(0, len(inputs), size):
-                n = min(size, len(inputs) - start)
+            per_row = comps["trial"].episodes_per_row  # a row's steps are a mean over its episodes
+            first_n = len(resumed.cell_ids) if resumed is not None else 0
+            bounds = [(0, first_n)] if first_n else []
+            bounds += [(start, min(size, len(inputs) - start)) for start in range(first_n, len(inputs), size)]
+            for start, n in bounds:
                 t0 = time.perf_counter()
-                metrics = program(inputs.chunk(start, size))
+                host = inputs.chunk(start, size, n)
+                if segments is None:
+                    metrics = program(host)
+                    bar.advance(n)
+                else:
+                    metrics = run_segments(program, host, store, group.index, inputs.ids(start, n),
+                                           comps["trial"].static["episodes"], bar, n, progress.log)
                 metrics = {k: v[:n] for k, v in metrics.items()}
                 timing.run_s += time.perf_counter() - t0
                 if "steps" in metrics:
@@ -316,7 +431,7 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
                 if jax.process_index() == 0:
                     result.nonfinite_runs += store.write_chunk(group.index, inputs.cells(start, n),
                                                                inputs.reps[start:start + n], metrics)
-                bar.advance(n)
+                    store.drop_partial(group.index, *inputs.ids(start, n))
             timing.agent_steps = steps or None
             result.timings.append(timing)
     if jax.process_index() == 0:

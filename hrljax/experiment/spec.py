@@ -48,6 +48,8 @@ EXPERIMENT_KEYS = {
     "replicates_cpu": "runs per grid cell when the default device is a CPU (else 'replicates')",
     "min_chunk_cpu": "at least this many runs per compiled call on a CPU instead of 64: for experiments of "
                      "few long runs, so that progress shows and an interruption loses little",
+    "checkpoint_every": "save runs in progress every this many episodes, so that an interrupted run resumes "
+                        "from its last checkpoint (episodic trials; the numbers do not change)",
     "pair_over": "settings (or sections) left out of the run keys, so cells that differ only "
                  "in them see the same random numbers (a paired comparison)",
     "interpretation": "readings of the paper chosen where it is ambiguous",
@@ -162,6 +164,7 @@ class ExperimentSpec:
     figures: list[Figure] = field(default_factory=list)
     conditions: list[dict[str, Any]] = field(default_factory=list)  # {"name": ..., kind: {key: value}}
     min_chunk_cpu: int | None = None
+    checkpoint_every: int | None = None
 
 
 # -- finding experiment files ---------------------------------------------------------
@@ -305,6 +308,8 @@ def load_spec(name_or_path: str | Path | dict, overrides: list[str] | tuple = ()
         replicates=reps,
         pair_over=pair_over,
         min_chunk_cpu=_int(exp["min_chunk_cpu"], "experiment.min_chunk_cpu", lo=1) if "min_chunk_cpu" in exp else None,
+        checkpoint_every=(_int(exp["checkpoint_every"], "experiment.checkpoint_every", lo=1)
+                          if "checkpoint_every" in exp else None),
         components={k: raw[k] for k in COMPONENT_KINDS if k in raw},
         table=table, claims=claims, compares=compares,
         source=source,

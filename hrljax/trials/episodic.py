@@ -87,6 +87,32 @@ class EpisodicTrial(Trial):
         return BASE_METRICS + tuple(env.metrics) + tuple(learner.metrics) + probes
 
     def make(self, env, learner, advisor=None, return_state=False):
+        return self._build(env, learner, advisor, return_state)
+
+    def segments(self, env, learner, advisor, every):
+        """``(init, segment, length)``: the run cut into pieces of ``length`` episodes
+        (:meth:`segment_length`), for checkpoints of runs in progress at least every
+        ``every`` episodes. ``init(run_key, params) -> carry``; ``segment(run_key, params,
+        carry, start) -> (carry, metrics)`` runs episodes ``start .. start + length - 1``.
+        Chained over ``start = 0, length, 2 length, ...`` they give ``make``'s metrics bit for
+        bit: the scan body and the keys of episode ``e`` are the same."""
+        length = self.segment_length(every)
+        return (*self._build(env, learner, advisor, segment_length=length), length)
+
+    def segment_length(self, every: int) -> int:
+        """The largest divisor of ``episodes`` up to ``every`` that is a whole number of blocks;
+        refused where that is under half of ``every`` (far more checkpoints than asked for)."""
+        episodes, block = int(self.static["episodes"]), int(self.static["block"])
+        most = min(every, episodes)
+        fits = [n for n in range(block, most + 1, block) if episodes % n == 0]
+        if not fits or 2 * fits[-1] < most:
+            raise SpecError(
+                f"experiment.checkpoint_every = {every} is not allowed: no whole number of trial.block = {block} "
+                f"episodes between {(most + 1) // 2} and {most} divides trial.episodes = {episodes}; "
+                f"use a divisor of {episodes}")
+        return fits[-1]
+
+    def _build(self, env, learner, advisor=None, return_state=False, segment_length=None):
         n_episodes = int(self.static["episodes"])
         eval_every = int(self.static["eval_every"])
         horizon = env.max_steps
@@ -143,7 +169,7 @@ class EpisodicTrial(Trial):
             """``block`` episodes per stored row: their mean, or a policy test's last value."""
             if block == 1:
                 return series
-            rows = series.reshape(n_episodes // block, block)
+            rows = series.reshape(series.shape[0] // block, block)
             return rows[:, -1] if name in probe_names else fsum(rows) / block
 
         def test_policy(key, lstate, ep):
@@ -154,9 +180,14 @@ class EpisodicTrial(Trial):
             correct = (acts == best).astype(jnp.float32)
             return fsum(correct) / correct.shape[0], jnp.min(correct)
 
-        def trial(run_key, params):
+        def init(run_key, params):
+            """A run before its first episode: (learner state, last policy test)."""
+            lstate = learner.init(keys.stream(run_key, keys.INIT), env.spec, learner_params(params))
+            return lstate, (jnp.float32(0.0), jnp.float32(0.0))
+
+        def segment(run_key, params, carry, start, length):
+            """Episodes ``start .. start + length - 1`` of a run: (carry, metrics per stored row)."""
             ep, lp = params["env"], learner_params(params)
-            lstate = learner.init(keys.stream(run_key, keys.INIT), env.spec, lp)
 
             def body(carry, e):
                 lstate, tested = carry
@@ -168,9 +199,14 @@ class EpisodicTrial(Trial):
                     metrics = {**metrics, "precision": tested[0], "optimal": tested[1]}
                 return (lstate, tested), metrics
 
-            (lstate, _), metrics = lax.scan(body, (lstate, (jnp.float32(0.0), jnp.float32(0.0))),
-                                            jnp.arange(n_episodes))
-            metrics = {k: blocks(k, v.astype(jnp.float32)) for k, v in metrics.items()}
+            carry, metrics = lax.scan(body, carry, start + jnp.arange(length))
+            return carry, {k: blocks(k, v.astype(jnp.float32)) for k, v in metrics.items()}
+
+        if segment_length is not None:
+            return init, lambda run_key, params, carry, start: segment(run_key, params, carry, start, segment_length)
+
+        def trial(run_key, params):
+            (lstate, _), metrics = segment(run_key, params, init(run_key, params), 0, n_episodes)
             return (metrics, lstate) if return_state else metrics
 
         return trial
