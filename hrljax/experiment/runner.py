@@ -341,6 +341,7 @@ def run_segments(program: Program, host_inputs, store: ResultStore, group_index:
             host_carry = jax.tree.leaves(program.to_host(carry))
             if jax.process_index() == 0:
                 store.save_partial(group_index, *ids, program.chunk, start, host_carry, parts[0])
+            log(f"  {n} runs: episode {start} of {episodes} saved ({time.strftime('%H:%M:%S')})")
         bar.advance(n * length / episodes)
     return {k: np.concatenate([p[k] for p in parts], axis=1) for k in parts[-1]}
 
