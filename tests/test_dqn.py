@@ -159,6 +159,39 @@ def far_edge_row(img):
     return next(i for i in range(len(col)) if col[i, 0] > col[i, 2] + 0.1)  # first wood-coloured row
 
 
+@pytest.mark.parametrize("shape,k,s", [((84, 84, 1), 8, 4), ((128, 170, 3), 8, 4), ((31, 41, 16), 4, 2),
+                                       ((85, 87, 2), 8, 4)])
+def test_patches_cut_by_slicing_are_the_librarys(shape, k, s):
+    """``image_patches`` (tiles, no arithmetic) equals ``lax.conv_general_dilated_patches``,
+    feature order included, on the paper's image and layer sizes and on odd ones."""
+    from jax import lax
+
+    from hrljax.learners.dqn import image_patches
+
+    x = jax.random.uniform(jax.random.key(shape[1]), shape)
+    ref = lax.conv_general_dilated_patches(x[None], (k, k), (s, s), "VALID",
+                                           dimension_numbers=("NHWC", "HWIO", "NHWC"),
+                                           precision=lax.Precision.HIGHEST)[0]
+    np.testing.assert_array_equal(np.asarray(image_patches(x, k, s)), np.asarray(ref))
+
+
+def test_the_fixed_order_sum_is_the_halving_tree():
+    """``pairwise_sum`` adds halves to halves: on whole numbers it is exact, and on
+    random floats it equals the tree written one halving at a time (with zero padding)."""
+    from hrljax.core.numerics import pairwise_sum
+
+    def halving(x):
+        x = np.concatenate([x, np.zeros((1 << max(0, (len(x) - 1).bit_length())) - len(x), np.float32)])
+        while len(x) > 1:
+            x = x[: len(x) // 2] + x[len(x) // 2:]
+        return x[0]
+
+    for n in (1, 2, 3, 17, 1000, 70_001):
+        x = np.asarray(jax.random.normal(jax.random.key(n), (n,)), np.float32)
+        assert np.float32(pairwise_sum(jnp.asarray(x))) == halving(x), n
+    assert float(pairwise_sum(jnp.arange(4097, dtype=jnp.float32))) == 4096 * 4097 / 2  # every partial sum < 2^24
+
+
 def test_the_camera_sees_the_far_edge_rise_with_the_tilt_and_grey_is_luma():
     render = jax.jit(lambda t: camera.render(jnp.radians(t), 0.4, jnp.radians(40.0), 1.0, jax.random.key(0), 0.0,
                                              128, 170, False))

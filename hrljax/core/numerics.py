@@ -47,11 +47,21 @@ def pairwise_sum(x):
     product with a vector of ones block a long reduction by the batch size around it
     (tests/test_dqn.py::test_runs_are_batch_invariant_and_deterministic caught both). An
     elementwise add has no order to choose, so the tree's order is the same in any batch.
+
+    Four levels of the tree are written as one expression over 16 slices of the input
+    (``(s0 + s8) + ...``: the same adds in the same order as four single halvings), so XLA
+    fuses them into one pass; one halving per pass was 18x slower on the CPU for the DQN's
+    2.2M-element gradient, each level's output read by two slices of the next and so
+    written out.
     """
     x = jnp.asarray(x).reshape(-1)
     size = 1 << max(0, (x.shape[0] - 1).bit_length())
     x = jnp.pad(x, (0, size - x.shape[0]))
     while x.shape[0] > 1:
-        half = x.shape[0] // 2
-        x = x[:half] + x[half:]
+        n = x.shape[0] >> min(4, x.shape[0].bit_length() - 1)  # the length after this pass
+        parts = [x[i:i + n] for i in range(0, x.shape[0], n)]
+        while len(parts) > 1:  # one halving: element i meets element i + len / 2
+            half = len(parts) // 2
+            parts = [parts[i] + parts[i + half] for i in range(half)]
+        x = parts[0]
     return x[0]

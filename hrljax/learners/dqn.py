@@ -30,10 +30,11 @@ Readings:
 * Weights start LeCun-normal, biases at zero (the paper does not say; JAX's default).
 * Pixels arrive in [0, 1].
 
-Convolutions are written as patches times a matrix (``lax.conv_general_dilated_patches``
-then a matrix product). Under ``vmap`` over runs, each run having its own weights, this
-is a batched matrix product, twice as fast on the CPU as XLA's grouped convolution,
-which is what ``vmap`` makes of ``lax.conv_general_dilated`` with batched kernels. All
+Convolutions are written as patches times a matrix (patches cut from the image by slicing,
+:func:`image_patches`, then a matrix product). Under ``vmap`` over runs, each run having
+its own weights, this is a batched matrix product, twice as fast on the CPU as XLA's
+grouped convolution, which is what ``vmap`` makes of ``lax.conv_general_dilated`` with
+batched kernels. All
 products are at full float32 precision (``Precision.HIGHEST``): TF32 on a GPU would change
 what a DQN learns (DESIGN.md, sharp edges), so the GPU computes what the CPU does.
 """
@@ -96,15 +97,29 @@ def init_network(key, obs_shape, num_actions: int, widths=(16, 32, 256)):
             for k, (name, shape) in zip(ks, shapes.items())}
 
 
+def image_patches(x, k: int, s: int):
+    """The k x k patches of an HWC image at stride s, for kernels twice their stride (both of
+    the paper's layers): ``[rows, cols, C * k * k]``, features ordered (c, kh, kw), equal to
+    ``lax.conv_general_dilated_patches`` (tested). The image is cut into s x s tiles and a
+    patch is 2 x 2 tiles, so this is slicing alone; the library function computes them as a
+    convolution with an identity kernel, which cost more than the layer itself."""
+    if k != 2 * s:
+        raise ValueError(f"image_patches: kernel {k} is not twice the stride {s}")
+    rows, cols, c = x.shape
+    oh, ow = conv_out(rows, k, s), conv_out(cols, k, s)
+    tiles = x[: s * (oh + 1), : s * (ow + 1)].reshape(oh + 1, s, ow + 1, s, c)  # [tile row, r, tile col, q, c]
+    # patch (i, j) at (kh, kw) = (a s + r, b s + q) is pixel (r, q) of tile (i + a, j + b)
+    p = jnp.stack([jnp.stack([tiles[a:a + oh, :, b:b + ow] for b in (0, 1)], axis=3) for a in (0, 1)], axis=1)
+    return p.transpose(0, 3, 6, 1, 2, 4, 5).reshape(oh, ow, c * k * k)  # [oh, a, r, ow, b, q, c] -> (c, kh, kw)
+
+
 def conv(x, w, b, stride: int):
     """VALID convolution of an HWC image with an HWIO kernel and a bias, as patches times a
     matrix. The bias is the matrix's last row against a column of ones, so that its
     gradient, a sum over every output position, is a matrix product too: a broadcast add
     would make it a reduction whose order XLA picks by batch size (core/numerics.py)."""
     kh, kw, ci, co = w.shape
-    patches = lax.conv_general_dilated_patches(
-        x[None], (kh, kw), (stride, stride), "VALID", dimension_numbers=("NHWC", "HWIO", "NHWC"),
-        precision=HIGHEST)[0]  # [rows, cols, ci * kh * kw], features ordered (ci, kh, kw)
+    patches = image_patches(x, kh, stride)
     patches = jnp.concatenate([patches, jnp.ones(patches.shape[:2] + (1,), patches.dtype)], axis=-1)
     matrix = jnp.concatenate([jnp.transpose(w, (2, 0, 1, 3)).reshape(ci * kh * kw, co), b[None]], axis=0)
     return jnp.matmul(patches, matrix, precision=HIGHEST)

@@ -126,12 +126,9 @@ def render(tilt, length, pitch, brightness, noise_key, noise, height: int, width
     torso_rgb = jnp.array(SHIRT) * lambert(jnp.array([-1.0, 0.0, 0.0]))
     floor_rgb = jnp.array(FLOOR) * lambert(jnp.array([0.0, 0.0, 1.0]))
     wall_rgb = jnp.array(WALL) * lambert(jnp.array([-1.0, 0.0, 0.0]))
-    ts = jnp.stack([t_table, t_torso, t_floor, t_wall], axis=-1)
-    first = jnp.argmin(ts, axis=-1)
-    colours = jnp.stack([table_rgb, jnp.broadcast_to(torso_rgb, table_rgb.shape),
-                         jnp.broadcast_to(floor_rgb, table_rgb.shape), jnp.broadcast_to(wall_rgb, table_rgb.shape)],
-                        axis=-2)
-    rgb = jnp.take_along_axis(colours, first[..., None, None], axis=-2)[..., 0, :]
+    first = jnp.argmin(jnp.stack([t_table, t_torso, t_floor, t_wall], axis=-1), axis=-1)[..., None]
+    # the nearest surface's colour, by selects (a gather from the stacked colours cost 3x as much)
+    rgb = jnp.where(first == 0, table_rgb, jnp.where(first == 1, torso_rgb, jnp.where(first == 2, floor_rgb, wall_rgb)))
     s = SUPERSAMPLE
     sub = rgb.reshape(height, s, width, s, 3)
     rgb = sum(sub[:, i, :, j] for i in range(s) for j in range(s)) / (s * s)  # the resize: area average
