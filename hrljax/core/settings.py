@@ -22,13 +22,14 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from hrljax.core.errors import SpecError, did_you_mean
 
-KINDS = ("float", "int", "bool", "choice")
+KINDS = ("float", "int", "bool", "choice", "path")
 
 
 @dataclass(frozen=True)
@@ -61,6 +62,8 @@ class Setting:
             raise ValueError(f"setting {self.name}: unknown kind {self.kind!r}")
         if self.kind == "choice" and self.default not in self.choices:
             raise ValueError(f"setting {self.name}: default {self.default!r} not in choices")
+        if self.kind == "path" and not self.static:
+            raise ValueError(f"setting {self.name}: a file is read when the program is built, so it is static")
 
     # -- text -------------------------------------------------------------------------
     def allowed(self) -> str:
@@ -69,6 +72,8 @@ class Setting:
             return "true or false"
         if self.kind == "choice":
             return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.kind == "path":
+            return "the path of a file (relative: to the current folder, else to experiments/)"
         what = "a number" if self.kind == "float" else "a whole number"
         if self.lo is None and self.hi is None:
             return what
@@ -95,6 +100,10 @@ class Setting:
                 return value
             hint = did_you_mean(value, self.choices) if isinstance(value, str) else ""
             raise SpecError(bad + hint)
+        if self.kind == "path":
+            if isinstance(value, str) and (value == self.default or find_file(value) is not None):
+                return value
+            raise SpecError(bad + (": there is no such file" if isinstance(value, str) else ""))
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
             raise SpecError(bad)
         if self.kind == "int":
@@ -122,6 +131,29 @@ class Setting:
         return np.int32(self.choices.index(value))
 
 
+def find_file(path: str) -> Path | None:
+    """A path setting's file: ``path`` from the current folder, else from the shipped
+    experiments folders (so an experiment file can name ``traces/...``); None if neither."""
+    from hrljax.experiment.spec import experiment_dirs
+
+    p = Path(path).expanduser()
+    if p.is_file():
+        return p.resolve()
+    if not p.is_absolute():
+        for d in experiment_dirs():
+            if (d / p).is_file():
+                return (d / p).resolve()
+    return None
+
+
+def file_digest(path: str) -> str:
+    """sha256 of a path setting's file (what identifies it in a results folder)."""
+    import hashlib
+
+    found = find_file(path)
+    return hashlib.sha256(found.read_bytes()).hexdigest() if found is not None else ""
+
+
 def _fmt(x: float) -> str:
     if float(x).is_integer() and abs(x) < 1e15:
         return str(int(x))
@@ -142,6 +174,11 @@ def Bool(name, default, doc, **kw) -> Setting:
 
 def Choice(name, default, choices: Sequence[str], doc, **kw) -> Setting:
     return Setting(name=name, default=default, kind="choice", doc=doc, choices=tuple(choices), **kw)
+
+
+def FilePath(name, default, doc, **kw) -> Setting:
+    """A file the component reads when it is built (static: a new file is a new program)."""
+    return Setting(name=name, default=default, kind="path", doc=doc, static=True, **kw)
 
 
 # Probabilities and discount-like rates share one range; a helper keeps the text uniform.

@@ -115,10 +115,20 @@ def grid_identity(grid: Grid) -> str:
 
     body = json.dumps(
         {"seed": grid.spec.seed, "version": __version__,
-         "cells": [[sorted(c.settings.items()), c.key_id] for c in grid.cells]},
+         "cells": [[sorted(c.settings.items()), c.key_id] for c in grid.cells], "files": input_files(grid)},
         default=repr, sort_keys=True,
     )
     return hashlib.sha256(body.encode()).hexdigest()
+
+
+def input_files(grid: Grid) -> list[list[str]]:
+    """[setting, path, sha256] of every file a program reads (path settings, e.g. a
+    replayed human's trace): what the folder's runs were made from."""
+    from hrljax.core.settings import file_digest
+
+    return sorted({(f"{kind}.{s.name}", g.static[kind][s.name], file_digest(g.static[kind][s.name]))
+                   for g in grid.groups for kind, cls in g.classes.items() for s in cls.schema
+                   if s.kind == "path" and g.static[kind].get(s.name)})
 
 
 def spec_record(grid: Grid) -> dict[str, Any]:
@@ -126,6 +136,7 @@ def spec_record(grid: Grid) -> dict[str, Any]:
     spec = grid.spec
     return {
         "identity": grid_identity(grid),
+        "files": input_files(grid),
         "name": spec.name,
         "title": spec.title,
         "paper": spec.paper,
