@@ -113,11 +113,11 @@ def grid_identity(grid: Grid) -> str:
     its run keys (``key_id`` changes with ``pair_over`` while the settings do not)."""
     from hrljax import __version__
 
-    body = json.dumps(
-        {"seed": grid.spec.seed, "version": __version__,
-         "cells": [[sorted(c.settings.items()), c.key_id] for c in grid.cells], "files": input_files(grid)},
-        default=repr, sort_keys=True,
-    )
+    body = {"seed": grid.spec.seed, "version": __version__,
+            "cells": [[sorted(c.settings.items()), c.key_id] for c in grid.cells]}
+    if input_files(grid):  # only where there are any: the folders of other experiments keep their identity
+        body["files"] = input_files(grid)
+    body = json.dumps(body, default=repr, sort_keys=True)
     return hashlib.sha256(body.encode()).hexdigest()
 
 

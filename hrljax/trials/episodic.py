@@ -25,6 +25,10 @@ Long runs (the table-balancing paper's 50 000 episodes) store ``block`` episodes
 (the mean of each metric; for ``precision`` and ``optimal``, the block's last value), as
 that paper plots its losses per 100 episodes; a row's ``episode`` is then the block's index.
 
+Checkpoints: :meth:`EpisodicTrial.segments` gives the same run as a chain of programs of
+a fixed number of episodes with the run's state between them, which the runner saves
+(``experiment.checkpoint_every``), so a long run survives an interruption.
+
 Keys: episode ``e`` of a run uses ``fold_in(run_key, e)`` and from it the named streams
 of :mod:`hrljax.core.keys` (environment, learner, advisor), so episode ``e`` of two
 learners run with the same run key sees the same environment noise.
