@@ -397,7 +397,10 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
             if checkpoint_every:
                 segments = comps["trial"].segments(comps["env"], comps["learner"], comps.get("advisor"),
                                                    checkpoint_every)
-                progress.log(f"  program {group.index + 1}: runs in progress saved every {segments[2]} episodes")
+                if segments[2] < comps["trial"].static["episodes"]:
+                    progress.log(f"  program {group.index + 1}: runs in progress saved every {segments[2]} episodes")
+                else:  # one piece: nothing to save before the chunk is written
+                    segments = None
             program = Program(None if segments else group.trial(), mesh, segments)
             resumed = resumable_partial(store, group, todo, mesh.devices.size, progress.log) if segments else None
             if resumed is not None:  # its runs first, in its order: they are the first chunk
