@@ -34,9 +34,9 @@ Convolutions are written as patches times a matrix (patches cut from the image b
 :func:`image_patches`, then a matrix product). Under ``vmap`` over runs, each run having
 its own weights, this is a batched matrix product, twice as fast on the CPU as XLA's
 grouped convolution, which is what ``vmap`` makes of ``lax.conv_general_dilated`` with
-batched kernels. All
-products are at full float32 precision (``Precision.HIGHEST``): TF32 on a GPU would change
-what a DQN learns (DESIGN.md, sharp edges), so the GPU computes what the CPU does.
+batched kernels. All products are at full float32 precision (``Precision.HIGHEST``): TF32
+on a GPU would change what a DQN learns (DESIGN.md, sharp edges), so the GPU computes what
+the CPU does.
 """
 
 from __future__ import annotations
