@@ -57,22 +57,23 @@ META = "meta.json"
 PARTIAL = "partial"
 
 
-def atomic_write_bytes(path: Path, data: bytes) -> None:
+def atomic_write(path: Path, write) -> None:
+    """``write(f)`` into a hidden temporary file beside ``path``, synced, then renamed onto
+    ``path`` (atomic on POSIX): a reader sees the old file or the whole new one."""
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     with open(tmp, "wb") as f:
-        f.write(data)
+        write(f)
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    atomic_write(path, lambda f: f.write(data))
 
 
 def atomic_write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with open(tmp, "wb") as f:
-        np.savez(f, **arrays)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    atomic_write(path, lambda f: np.savez(f, **arrays))
 
 
 def runs_digest(cell_ids: np.ndarray, replicates: np.ndarray) -> str:
@@ -101,11 +102,7 @@ def atomic_write_text(path: Path, text: str) -> None:
 
 
 def atomic_write_parquet(path: Path, table: pa.Table) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    pq.write_table(table, tmp, compression="zstd")
-    with open(tmp, "rb+") as f:
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    atomic_write(path, lambda f: pq.write_table(table, f, compression="zstd"))
 
 
 def grid_identity(grid: Grid) -> str:
@@ -115,8 +112,9 @@ def grid_identity(grid: Grid) -> str:
 
     body = {"seed": grid.spec.seed, "version": __version__,
             "cells": [[sorted(c.settings.items()), c.key_id] for c in grid.cells]}
-    if input_files(grid):  # only where there are any: the folders of other experiments keep their identity
-        body["files"] = input_files(grid)
+    files = input_files(grid)
+    if files:  # only where there are any: the folders of other experiments keep their identity
+        body["files"] = files
     body = json.dumps(body, default=repr, sort_keys=True)
     return hashlib.sha256(body.encode()).hexdigest()
 

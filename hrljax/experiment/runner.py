@@ -295,6 +295,21 @@ def plan_chunk(program: Program, inputs: Inputs, opts: RunOptions, log,
     return size, per_device, time.perf_counter() - t0
 
 
+def checkpoint_segments(group: Group, every: int | None):
+    """``Trial.segments`` of the group's trial for checkpoints every ``every`` episodes, or
+    None where there are none to make (no ``every``, or one piece covers the run); a trial
+    that cannot be cut, or an ``every`` it refuses, is a SpecError."""
+    if not every:
+        return None
+    comps = group.build()
+    trial = comps["trial"]
+    if trial.segments is None:
+        raise SpecError(f"experiment.checkpoint_every: the {trial.name} trial cannot save runs in progress "
+                        "(only episodic trials can); leave it out")
+    pieces = trial.segments(comps["env"], comps["learner"], comps.get("advisor"), every)
+    return pieces if pieces[2] < trial.static["episodes"] else None  # one piece: nothing to save early
+
+
 def resumable_partial(store: ResultStore, group: Group, todo: list[tuple[int, int]], n_dev: int, log):
     """The group's chunk in progress that this run can continue (all its runs still to do,
     its size a multiple of the devices) and its runs as ``(row in group.cells, replicate)``;
@@ -355,13 +370,7 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
     enable_compilation_cache()
     grid = resolve(spec)
     checkpoint_every = spec.checkpoint_every if opts.checkpoint_every is None else opts.checkpoint_every
-    if checkpoint_every:  # every program can be cut so, before anything compiles
-        for group in grid.groups:
-            comps = group.build()
-            if comps["trial"].segments is None:
-                raise SpecError(f"experiment.checkpoint_every: the {comps['trial'].name} trial cannot save runs "
-                                "in progress (only episodic trials can); leave it out")
-            comps["trial"].segments(comps["env"], comps["learner"], comps.get("advisor"), checkpoint_every)
+    segments = [checkpoint_segments(group, checkpoint_every) for group in grid.groups]  # before anything compiles
     reduce.validate_reporting([m["name"] for m in metric_records(grid)], spec.table, spec.claims, spec.compares,
                               spec.figures)
     for fig in spec.figures:
@@ -389,20 +398,14 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
                  + (f"; {result.skipped_runs} already done in {out}" if result.skipped_runs else ""))
     started = time.time()
     with progress.bar(total) as bar:
-        for group, todo in zip(grid.groups, todo_by_group):
+        for group, todo, pieces in zip(grid.groups, todo_by_group, segments):
             if not todo:
                 continue
             comps = group.build()
-            segments = None
-            if checkpoint_every:
-                segments = comps["trial"].segments(comps["env"], comps["learner"], comps.get("advisor"),
-                                                   checkpoint_every)
-                if segments[2] < comps["trial"].static["episodes"]:
-                    progress.log(f"  program {group.index + 1}: runs in progress saved every {segments[2]} episodes")
-                else:  # one piece: nothing to save before the chunk is written
-                    segments = None
-            program = Program(None if segments else group.trial(), mesh, segments)
-            resumed = resumable_partial(store, group, todo, mesh.devices.size, progress.log) if segments else None
+            if pieces:
+                progress.log(f"  program {group.index + 1}: runs in progress saved every {pieces[2]} episodes")
+            program = Program(None if pieces else group.trial(), mesh, pieces)
+            resumed = resumable_partial(store, group, todo, mesh.devices.size, progress.log) if pieces else None
             if resumed is not None:  # its runs first, in its order: they are the first chunk
                 resumed, first = resumed
                 taken = set(first)
@@ -422,11 +425,12 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
             for start, n in bounds:
                 t0 = time.perf_counter()
                 host = inputs.chunk(start, size, n)
-                if segments is None:
+                if pieces is None:
                     metrics = program(host)
                     bar.advance(n)
                 else:
-                    metrics = run_segments(program, host, store, group.index, inputs.ids(start, n),
+                    ids = inputs.ids(start, n)
+                    metrics = run_segments(program, host, store, group.index, ids,
                                            comps["trial"].static["episodes"], bar, n, progress.log)
                 metrics = {k: v[:n] for k, v in metrics.items()}
                 timing.run_s += time.perf_counter() - t0
@@ -435,7 +439,8 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
                 if jax.process_index() == 0:
                     result.nonfinite_runs += store.write_chunk(group.index, inputs.cells(start, n),
                                                                inputs.reps[start:start + n], metrics)
-                    store.drop_partial(group.index, *inputs.ids(start, n))
+                    if pieces is not None:
+                        store.drop_partial(group.index, *ids)
             timing.agent_steps = steps or None
             result.timings.append(timing)
     if jax.process_index() == 0:
