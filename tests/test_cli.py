@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from hrljax.cli import main
@@ -111,12 +113,26 @@ def test_table_of_a_missing_folder(tmp_path, capsys):
     assert "not an hrljax results folder" in capsys.readouterr().err
 
 
-def test_a_heatmap_axis_may_be_a_setting_every_cell_shares(tmp_path):
-    """x = learner.alpha with alpha fixed: an axis of one value (it failed after running before)."""
+def test_a_heatmap_axis_may_be_a_setting_every_cell_shares(tmp_path, monkeypatch):
+    """x = learner.alpha with alpha fixed: an axis of one value (it failed after running
+    before); the paper's number stands in the square of the cell it is about."""
+    from matplotlib.figure import Figure
+
+    texts = {}
+    save = Figure.savefig
+
+    def keep_texts(fig, path, *a, **kw):
+        texts[Path(path).name] = [t.get_text() for ax in fig.axes for t in ax.texts]
+        return save(fig, path, *a, **kw)
+
+    monkeypatch.setattr(Figure, "savefig", keep_texts)
     f = tmp_path / "hm.toml"
     f.write_text('[experiment]\nreplicates = 2\n[env]\nname = "bag_shake"\nmax_actions = 10\n[learner]\n'
                  'name = "q_lambda"\ngamma = [0.5, 0.9]\n[trial]\nname = "episodic"\nepisodes = 3\n'
+                 '[[paper]]\nclaim = "c"\nmetric = "reward"\nwindow = "all"\nvalue = 12.5\n'
+                 'where = { "learner.gamma" = 0.9 }\n'
                  '[[figure]]\nname = "hm"\nkind = "heatmap"\nmetric = "reward"\nx = "learner.alpha"\n'
                  'y = "learner.gamma"\n')
     assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o")]) == 0
     assert (tmp_path / "o" / "hm.png").stat().st_size > 5_000
+    assert texts["hm.png"].count("paper 12.5") == 1 and len(texts["hm.png"]) == 3  # two cells' values and it

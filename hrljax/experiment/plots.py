@@ -15,6 +15,7 @@ import matplotlib
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
 
 # Figures are built with matplotlib's object API (no pyplot), so writing them needs no GUI
 # backend and importing this module never changes the backend of a notebook.
@@ -122,6 +123,27 @@ def check_heatmap_axes(cell_settings: list[dict], fig_spec) -> None:
                             f"{did_you_mean(axis, sorted(known))}")
 
 
+def mark_claims(ax, ctx, fig_spec, table: pd.DataFrame, facet, keep: set[int]) -> None:
+    """The paper's numbers for the heatmap's metric and window, each framed in red with
+    "paper v" under ours in the squares of the cells its ``where`` selects."""
+    def position(values, v):
+        hits = [i for i, u in enumerate(values) if u == v or str(u) == str(v)]
+        return hits[0] if hits else None
+
+    for claim in ctx.claims:
+        if claim.stat != fig_spec.metric or claim.window != fig_spec.window:
+            continue
+        for c in ctx.select(claim.where, "paper"):
+            st = c["settings"]
+            if c["index"] not in keep or (facet is not None and st.get(fig_spec.facet) != facet):
+                continue
+            i, j = position(table.index, st.get(fig_spec.y)), position(table.columns, st.get(fig_spec.x))
+            if i is None or j is None:
+                continue
+            ax.add_patch(Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, edgecolor="red", lw=1.5))
+            ax.text(j, i - 0.3, f"paper {claim.value:g}", ha="center", va="center", fontsize=7, color="red")
+
+
 def heatmap(ctx, prs: pd.DataFrame, fig_spec, column: str) -> None:
     """A ``kind = "heatmap"`` figure: the mean of a per-run statistic over two grid columns."""
     cells = ctx.select(fig_spec.where, f"figure '{fig_spec.name}'") if fig_spec.where else ctx.cells
@@ -149,6 +171,7 @@ def heatmap(ctx, prs: pd.DataFrame, fig_spec, column: str) -> None:
                 if np.isfinite(v):
                     ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=7,
                             color="white" if v < (vmin + vmax) / 2 else "black")
+        mark_claims(ax, ctx, fig_spec, table, facet, keep)
         ax.set_xlabel(fig_spec.x)
         if ax is axes.flat[0]:
             ax.set_ylabel(fig_spec.y)
