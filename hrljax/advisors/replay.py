@@ -31,7 +31,8 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from hrljax.advisors.linguistic import ADVICE_SHAPE, AXES, CONTROLS, KEEP_GRID, LEVEL_NAMES, LinguisticState
+from hrljax.advisors.linguistic import (ADVICE_SHAPE, AXES, CONTROLS, KEEP_GRID, LEVEL_NAMES, LinguisticAdvisor,
+                                       LinguisticState)
 from hrljax.core.errors import SpecError
 from hrljax.core.registry import register
 from hrljax.core.settings import Choice, FilePath, Schema, find_file
@@ -94,9 +95,7 @@ class ReplayAdvisor(Advisor):
             raise SpecError("advisor.trace: the replay advisor needs the CSV file of the recorded answers")
         self.trace = read_trace(self.static["trace"])
 
-    def init(self, key, aparams) -> LinguisticState:
-        del key, aparams
-        return LinguisticState(requests=jnp.int32(0))
+    init = LinguisticAdvisor.init  # the same state: the requests received so far
 
     def advise(self, key, astate: LinguisticState, context, aparams):
         """``(advice int32[2, 3], astate)``: the next recorded answer, or what ``after`` says."""
