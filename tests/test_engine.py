@@ -302,7 +302,7 @@ def test_an_interrupted_chunk_continues_from_its_last_checkpoint(tmp_path, monke
     assert result.skipped_runs == 4
     assert "from episode 3" in log.getvalue()
     assert [(t.chunk_size, t.chunks) for t in result.timings] == [(4, 2)]  # the saved chunk, then 2 new runs
-    assert not list((out / "partial").iterdir())
+    assert not (out / "partial").exists() and not (tmp_path / "ref" / "partial").exists()
     pd.testing.assert_frame_equal(ref, read_runs(out))
 
 

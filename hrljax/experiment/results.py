@@ -199,7 +199,6 @@ class ResultStore:
         self.out.mkdir(parents=True, exist_ok=True)
         self.runs_dir.mkdir(exist_ok=True)
         self.done_dir.mkdir(exist_ok=True)
-        self.partial_dir.mkdir(exist_ok=True)
         atomic_write_text(spec_path, json.dumps(spec_record(grid), indent=1, default=repr))
         self._drop_orphans()
 
@@ -297,10 +296,15 @@ class ResultStore:
                   "size": np.int64(size), "next_episode": np.int64(next_episode), "n_carry": np.int64(len(carry))}
         arrays.update({f"c{i}": np.asarray(leaf) for i, leaf in enumerate(carry)})
         arrays.update({f"m_{k}": np.asarray(v) for k, v in metrics.items()})
+        self.partial_dir.mkdir(exist_ok=True)  # only experiments that checkpoint have one
         atomic_write_npz(self.partial_path(group_index, cell_ids, replicates), arrays)
 
     def drop_partial(self, group_index: int, cell_ids, replicates) -> None:
         self.partial_path(group_index, cell_ids, replicates).unlink(missing_ok=True)
+        try:  # gone with the last chunk in progress
+            self.partial_dir.rmdir()
+        except OSError:
+            pass
 
     def write_meta(self, meta: dict[str, Any]) -> None:
         atomic_write_text(self.out / META, json.dumps(meta, indent=1, default=repr))
