@@ -20,6 +20,7 @@ and the code selects with ``jnp.where``/``lax.switch``.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -131,11 +132,26 @@ class Setting:
         return np.int32(self.choices.index(value))
 
 
+def experiment_dirs() -> list[Path]:
+    """Where experiment files (and the files they name) are looked for, first first:
+    ``$HRLJAX_EXPERIMENTS``, ``./experiments``, then the repository's ``experiments/``."""
+    dirs = []
+    if os.environ.get("HRLJAX_EXPERIMENTS"):
+        dirs.append(Path(os.environ["HRLJAX_EXPERIMENTS"]))
+    dirs.append(Path.cwd() / "experiments")
+    dirs.append(Path(__file__).resolve().parents[2] / "experiments")
+    seen, out = set(), []
+    for d in dirs:
+        r = d.resolve()
+        if r not in seen and r.is_dir():
+            seen.add(r)
+            out.append(r)
+    return out
+
+
 def find_file(path: str) -> Path | None:
     """A path setting's file: ``path`` from the current folder, else from the shipped
     experiments folders (so an experiment file can name ``traces/...``); None if neither."""
-    from hrljax.experiment.spec import experiment_dirs
-
     p = Path(path).expanduser()
     if p.is_file():
         return p.resolve()

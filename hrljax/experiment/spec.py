@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import copy
 import hashlib
-import os
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,7 +33,7 @@ from typing import Any
 
 from hrljax.core import registry
 from hrljax.core.errors import SpecError, did_you_mean
-from hrljax.core.settings import Setting
+from hrljax.core.settings import Setting, experiment_dirs
 
 COMPONENT_KINDS = ("env", "learner", "advisor", "trial")
 SECTIONS = ("experiment", *COMPONENT_KINDS, "table", "paper", "compare", "figure", "condition")
@@ -168,21 +167,6 @@ class ExperimentSpec:
 
 
 # -- finding experiment files ---------------------------------------------------------
-
-def experiment_dirs() -> list[Path]:
-    dirs = []
-    if os.environ.get("HRLJAX_EXPERIMENTS"):
-        dirs.append(Path(os.environ["HRLJAX_EXPERIMENTS"]))
-    dirs.append(Path.cwd() / "experiments")
-    dirs.append(Path(__file__).resolve().parents[2] / "experiments")
-    seen, out = set(), []
-    for d in dirs:
-        r = d.resolve()
-        if r not in seen and r.is_dir():
-            seen.add(r)
-            out.append(r)
-    return out
-
 
 def available_experiments() -> dict[str, Path]:
     found: dict[str, Path] = {}
