@@ -77,3 +77,12 @@ def test_dqn_table_notebook(tmp_path):
     tiny_run("dqn_table_exploration", tmp_path / "dqn", *small)
     nb = execute("dqn_table.ipynb", {"HRLJAX_DQN_RESULTS": str(tmp_path / "dqn")})
     assert images(nb) >= 2
+
+
+@pytest.mark.slow
+def test_bag_knot_notebook(tmp_path):
+    tiny_run("q_lambda_bag_shake", tmp_path / "q", "trial.episodes=4", "env.max_actions=20")
+    tiny_run("q_lambda_bag_shake_mjx", tmp_path / "mjx", "trial.episodes=2", "env.max_actions=3", seeds=1)
+    nb = execute("bag_knot.ipynb", {"HRLJAX_Q_BAG_RESULTS": str(tmp_path / "q"),
+                                    "HRLJAX_MJX_BAG_RESULTS": str(tmp_path / "mjx")})
+    assert images(nb) >= 5
