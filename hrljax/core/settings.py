@@ -133,7 +133,7 @@ class Setting:
 
 
 def experiment_dirs() -> list[Path]:
-    """Where experiment files (and the files they name) are looked for, first first:
+    """Where experiment files (and the files they name) are looked for, in this order:
     ``$HRLJAX_EXPERIMENTS``, ``./experiments``, then the repository's ``experiments/``."""
     dirs = []
     if os.environ.get("HRLJAX_EXPERIMENTS"):
