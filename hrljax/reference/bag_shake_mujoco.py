@@ -14,11 +14,14 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import mujoco
-import numpy as np
+from hrljax.core.gl import choose_mujoco_gl
 
-from hrljax.reference.bag_shake_numpy import G
-from hrljax.reference.bag_shake_numpy import position as grid_position  # the other reference's grid
+choose_mujoco_gl()  # before mujoco's first import (tests import this module first)
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from hrljax.reference.bag_shake_numpy import G  # noqa: E402
+from hrljax.reference.bag_shake_numpy import position as grid_position  # noqa: E402  (the other reference's grid)
 
 XML = Path(__file__).resolve().parents[1] / "envs" / "bag_shake" / "bag_shake.xml"
 

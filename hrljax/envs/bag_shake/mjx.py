@@ -163,27 +163,17 @@ the chunk size.
 from __future__ import annotations
 
 import contextlib
-import ctypes.util
 import io
-import os
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 
+from hrljax.core.gl import choose_mujoco_gl
 
-def _choose_gl_backend() -> None:
-    """MuJoCo picks its GL backend at import. EGL renders off-screen where libEGL exists;
-    where it does not (GPU servers without libglvnd), asking for EGL makes ``import mujoco``
-    itself fail, so GL is switched off and render.py falls back to matplotlib. An explicit
-    MUJOCO_GL from the user wins."""
-    if "MUJOCO_GL" not in os.environ:
-        os.environ["MUJOCO_GL"] = "egl" if ctypes.util.find_library("EGL") else "disable"
-
-
-_choose_gl_backend()
+choose_mujoco_gl()  # before mujoco's first import
 import mujoco  # noqa: E402
-import numpy as np
+import numpy as np  # noqa: E402
 from flax import struct
 from jax import lax
 
