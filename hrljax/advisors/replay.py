@@ -11,6 +11,11 @@ requests, then kept to one policy). After the last recorded answer the advisor s
 *keep current* everywhere (``after = "keep"``, the human has left) or repeats its last
 answer (``after = "last"``, the human keeps to the policy he ended with).
 
+The linguistic channel is the one that can be replayed this way: an answer reshapes Q as a
+whole, whatever state the robot is in. MINT-RL's and IT_bf's humans answer the action or
+the state of the moment (suggest, reject, punish), so their recordings hold only along the
+trajectory they were made on.
+
 The trace is a CSV file (``trace``): one row per answer, in order (or with a ``request``
 column 1, 2, ... giving the order), and six columns, ``centre_x, centre_y, centre_z,
 swing_x, swing_y, swing_z``, each an option of the interface by name ("significantly
