@@ -86,3 +86,20 @@ def test_bag_knot_notebook(tmp_path):
     nb = execute("bag_knot.ipynb", {"HRLJAX_Q_BAG_RESULTS": str(tmp_path / "q"),
                                     "HRLJAX_MJX_BAG_RESULTS": str(tmp_path / "mjx")})
     assert images(nb) >= 5
+
+
+def test_a_notebook_finds_its_results_or_says_what_to_run(tmp_path, monkeypatch):
+    from hrljax.core.errors import ResultsError
+    from hrljax.experiment.results import results_folder
+
+    monkeypatch.delenv("HRLJAX_SOME_RESULTS", raising=False)
+    with pytest.raises(ResultsError, match="run `hrljax run q_lambda_bag_shake` first.*HRLJAX_SOME_RESULTS"):
+        results_folder("q_lambda_bag_shake", "HRLJAX_SOME_RESULTS", root=tmp_path)
+    (tmp_path / "q_lambda_bag_shake").mkdir()
+    (tmp_path / "q_lambda_bag_shake" / "spec.json").write_text("{}")
+    assert results_folder("q_lambda_bag_shake", "HRLJAX_SOME_RESULTS", root=tmp_path) == tmp_path / "q_lambda_bag_shake"
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "spec.json").write_text("{}")
+    monkeypatch.setenv("HRLJAX_SOME_RESULTS", str(elsewhere))
+    assert results_folder("q_lambda_bag_shake", "HRLJAX_SOME_RESULTS", root=tmp_path) == elsewhere

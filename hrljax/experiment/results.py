@@ -310,6 +310,17 @@ class ResultStore:
         atomic_write_text(self.out / META, json.dumps(meta, indent=1, default=repr))
 
 
+def results_folder(name: str, env_var: str | None = None, root: Path = Path("..") / "results") -> Path:
+    """The results folder of experiment ``name`` for a notebook: ``$env_var`` if set (the test
+    suite points it at tiny results), else ``root/name`` (notebooks run in ``notebooks/``, and
+    ``hrljax run`` writes to ``results/<name>``); a clear error if it holds no results."""
+    path = Path(os.environ[env_var]) if env_var and os.environ.get(env_var) else Path(root) / name
+    if not (path / "spec.json").exists():
+        raise ResultsError(f"{path} has no results: run `hrljax run {name}` first"
+                           + (f" (or set {env_var} to a results folder)" if env_var else ""))
+    return path
+
+
 def load_runs(out: Path, cell_ids: dict[int, int], replicates: int, columns: list[str] | None = None) -> pd.DataFrame:
     runs_dir = Path(out) / RUNS
     parts = sorted(runs_dir.glob("part-*.parquet"))

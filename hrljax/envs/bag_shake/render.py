@@ -72,6 +72,9 @@ def simulate_actions(env, params, actions, noise=None, key=None):
 def _frames_mujoco(env, params, qpos_frames, width, height):
     import copy
 
+    from hrljax.core.gl import choose_mujoco_gl
+
+    choose_mujoco_gl()  # a no-op once the MJX backend has chosen
     import mujoco
 
     m = copy.deepcopy(env.mj_model)  # the env's own model stays as built
