@@ -212,10 +212,13 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
     for ax in list(axes.flat)[len(metrics):]:
         ax.axis("off")
     handles, labels = axes.flat[0].get_legend_handles_labels()
+    bottom = 0.0
     if handles and len(handles) <= MAX_CELLS_IN_LEGEND:
         fig.legend(handles, labels, loc="lower center", ncol=min(4, len(handles)), fontsize=8, frameon=False)
+        rows = int(np.ceil(len(handles) / 4))
+        bottom = (0.1 + 0.17 * rows) / fig.get_figheight()  # the legend's rows (inches) below the axes
     rec = ctx.record
     fig.suptitle(f"{rec['name']}: mean and 95 % band over {rec['replicates']} runs per cell "
                  "(dashed: the paper's number over the episodes it refers to)", fontsize=10)
-    fig.tight_layout(rect=(0, 0.06 if handles else 0, 1, 0.95))
+    fig.tight_layout(rect=(0, bottom, 1, 0.95))
     fig.savefig(path or ctx.out / "curves.png", dpi=110)
