@@ -78,10 +78,17 @@ BAD_REPORTING.append(('[[figure]]\nname = "course"\nkind = "trajectory"\n',
 BAD_REPORTING.append(('[[figure]]\nname = "hm"\nkind = "heatmap"\nmetric = "reward"\nx = "learner.alpah"\n'
                       'y = "learner.gamma"\n',
                       "figure 'hm': 'learner.alpah' is not a setting of every cell (did you mean 'learner.alpha'?)"))
+BAD_REPORTING.append(('[[figure]]\nname = "pol"\nkind = "policy"\nreplicate = "mean"\n',
+                      "figure[0].replicate = 'mean' must be a whole number >= 0 or \"median\""))
+BAD_REPORTING.append(('[[figure]]\nname = "pol"\nkind = "policy"\nreplicate = "median"\n',
+                      "figure[0].replicate = \"median\" needs kind = \"policy\" or \"trajectory\" and metric"))
+BAD_REPORTING.append(('[[figure]]\nname = "pol"\nkind = "policy"\nreplicate = "median"\nmetric = "rewrd"\n',
+                      "figure 'pol': unknown metric 'rewrd' (did you mean 'reward'?)"))
 
 
 @pytest.mark.parametrize("extra,expected", BAD_REPORTING,
-                         ids=["ratio", "compare-metrics", "compare-paper", "policy", "trajectory", "heatmap"])
+                         ids=["ratio", "compare-metrics", "compare-paper", "policy", "trajectory", "heatmap",
+                              "replicate-word", "median-without-metric", "median-unknown-metric"])
 def test_bad_reporting_is_caught_before_running(extra, expected, tmp_path, capsys):
     f = tmp_path / "bad.toml"
     f.write_text('[env]\nname = "bag_shake"\n[learner]\nname = "q_lambda"\n[trial]\nname = "episodic"\n' + extra)

@@ -71,3 +71,18 @@ def test_mean_ci_covers_and_switches_to_normal_for_large_cells():
     half_big = sps.norm.ppf(0.975) * big.std(ddof=1) / np.sqrt(len(big))
     assert ci_big.method == "normal"
     assert (ci_big.lo, ci_big.hi) == pytest.approx((big.mean() - half_big, big.mean() + half_big))
+
+
+def test_median_run_is_the_run_nearest_the_cells_median():
+    from hrljax.core.errors import ResultsError
+    from hrljax.experiment.policy import median_run
+
+    prs = pd.DataFrame({"cell": [0, 0, 0, 0, 0, 1, 1, 1],
+                        "replicate": [0, 1, 2, 3, 4, 0, 1, 2],
+                        "share_y:last": [0.875, 0.125, np.nan, 0.5, 0.625, 0.75, 0.25, 0.375]})
+    # cell 0's finite values: median 0.5625, 0.5 and 0.625 equally near (binary-exact): the lower replicate
+    assert median_run(prs, 0, "share_y:last") == (3, 0.5625)
+    assert median_run(prs, 1, "share_y:last") == (2, 0.375)
+    prs.loc[prs["cell"] == 1, "share_y:last"] = np.nan
+    with pytest.raises(ResultsError, match="no run of cell 1 has a finite 'share_y:last'"):
+        median_run(prs, 1, "share_y:last")

@@ -1,6 +1,7 @@
 """Pictures of one run: rerun it from a results folder and show it acting.
 
-A ``[[figure]]`` with ``kind = "policy"`` names one cell (``where``) and a replicate. The
+A ``[[figure]]`` with ``kind = "policy"`` names one cell (``where``) and a replicate (a
+number, or ``"median"``: the run whose per-run ``metric`` is nearest the cell's median). The
 run is recomputed from its key and settings (runs are deterministic functions of both,
 so this is the very run in ``runs.parquet``), the final learner state is kept, and the
 greedy policy is rolled out for ``steps`` actions from a fresh episode; the environment
@@ -18,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hrljax.core import keys
-from hrljax.core.errors import SpecError
+from hrljax.core.errors import ResultsError, SpecError
 from hrljax.experiment.grid import Cell, make_groups
 
 
@@ -79,24 +80,43 @@ def check_run_figure(grid, fig_spec) -> None:
         raise SpecError(f"{what}: learner {learner_cls.name} cannot report a greedy policy")
 
 
-def render_run_figure(ctx, fig_spec) -> None:
+def median_run(prs, cell_index: int, column: str) -> tuple[int, float]:
+    """The replicate of cell ``cell_index`` whose per-run ``column`` is nearest the cell's
+    median over its finite runs (the lowest such replicate on a tie), and that median."""
+    block = prs[(prs["cell"] == cell_index) & np.isfinite(prs[column].to_numpy(np.float64))]
+    if not len(block):
+        raise ResultsError(f"no run of cell {cell_index} has a finite '{column}' to take the median of")
+    values = block[column].to_numpy(np.float64)
+    median = float(np.median(values))
+    order = np.lexsort((block["replicate"].to_numpy(), np.abs(values - median)))
+    return int(block["replicate"].to_numpy()[order[0]]), median
+
+
+def render_run_figure(ctx, fig_spec, prs=None) -> None:
     """Rerun the figure's run and draw it: its greedy policy after learning (``policy``)
-    or its course while learning, the first ``steps`` steps (``trajectory``)."""
+    or its course while learning, the first ``steps`` steps (``trajectory``). ``prs``
+    (the per-run statistics) is needed for ``replicate = "median"``."""
+    from hrljax.experiment.reduce import stat_column
+
     cells = ctx.select(fig_spec.where, f"figure '{fig_spec.name}'")
     if len(cells) != 1:
         raise SpecError(f"figure '{fig_spec.name}': where = {fig_spec.where} selects {len(cells)} cells; it must "
                         "select exactly one")
     cell = cells[0]
-    label = ", ".join([f"{k}={v}" for k, v in cell["label"].items() if v is not None] +
-                      [f"replicate {fig_spec.replicate}"])
+    replicate, which = fig_spec.replicate, f"replicate {fig_spec.replicate}"
+    if replicate == "median":
+        column = stat_column(ctx, fig_spec.metric, fig_spec.window)
+        replicate, median = median_run(prs, cell["index"], column)
+        which = f"replicate {replicate}, the median run by {column} ({median:.3g})"
+    label = ", ".join([f"{k}={v}" for k, v in cell["label"].items() if v is not None] + [which])
     if fig_spec.kind == "trajectory":
-        comps, params, run_key = run_of(ctx, cell["index"], fig_spec.replicate)
+        comps, params, run_key = run_of(ctx, cell["index"], replicate)
         trace = comps["trial"].make(comps["env"], comps["learner"], comps.get("advisor"), trace_steps=fig_spec.steps)
         records = jax.tree.map(np.asarray, jax.jit(trace)(run_key, params))
         title = (fig_spec.title or "the run while it learns") + f" ({label})"
         comps["env"].draw_run(ctx.out / f"{fig_spec.name}.png", records, params["env"], title=title)
         return
-    env, params, actions, run_key = greedy_actions(ctx, cell["index"], fig_spec.replicate, fig_spec.steps)
+    env, params, actions, run_key = greedy_actions(ctx, cell["index"], replicate, fig_spec.steps)
     title = (fig_spec.title or "greedy policy after learning") + f" ({label})"
     env.render_trajectory(ctx.out / f"{fig_spec.name}.png", params, actions,
                           key=keys.stream(run_key, keys.EVAL), title=title)

@@ -130,6 +130,8 @@ def validate_reporting(metric_names: list[str], table: TableSpec, claims: list[C
             need(m, "compare.metrics", pool)
     for f in figures:
         if f.kind in RUN_FIGURES:
+            if f.replicate == "median":
+                need(f.metric, f"figure '{f.name}'", pool)
             continue
         need(f.metric, f"figure '{f.name}'", pool if f.kind == "heatmap" else metrics)
         if f.shade is not None:
@@ -461,7 +463,7 @@ def write_summary(out: Path) -> str:
         elif fig.kind in RUN_FIGURES:
             from hrljax.experiment.policy import render_run_figure
 
-            render_run_figure(ctx, fig)
+            render_run_figure(ctx, fig, prs)
         else:
             plots.episode_figure(ctx, runs, fig)
     return text

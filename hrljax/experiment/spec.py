@@ -130,7 +130,7 @@ class Figure:
     y: str = ""
     facet: str = ""
     window: str = "all"
-    replicate: int = 0
+    replicate: int | str = 0  # a replicate number, or "median" (the run nearest the cell's median metric)
     steps: int = 12
 
 
@@ -353,6 +353,15 @@ def _figure(f: dict, i: int) -> Figure:
     if kind == "heatmap" and not (isinstance(f.get("x"), str) and isinstance(f.get("y"), str)):
         raise SpecError(f"{where}: a heatmap needs x and y, two grid columns")
     window = _window(f, where, "all")
+    replicate = f.get("replicate", 0)
+    if replicate == "median":
+        if kind not in RUN_FIGURES or not isinstance(f.get("metric"), str):
+            raise SpecError(f"{where}.replicate = \"median\" needs kind = \"policy\" or \"trajectory\" and "
+                            "metric = \"...\" (the statistic whose median run is drawn)")
+    elif isinstance(replicate, str):
+        raise SpecError(f"{where}.replicate = {replicate!r} must be a whole number >= 0 or \"median\"")
+    else:
+        replicate = _int(replicate, f"{where}.replicate", lo=0)
     smoothing = f.get("smoothing")
     if smoothing is not None:
         smoothing = _num(smoothing, f"{where}.smoothing")
@@ -364,7 +373,7 @@ def _figure(f: dict, i: int) -> Figure:
     return Figure(f["name"], f.get("metric", ""), f.get("title", ""), kind, smoothing, band, f.get("shade"),
                   f.get("where", {}), f.get("ylabel", ""), _str(f.get("xlabel", "episode"), f"{where}.xlabel"),
                   f.get("x", ""), f.get("y", ""), f.get("facet", ""), window,
-                  _int(f.get("replicate", 0), f"{where}.replicate", lo=0), _int(f.get("steps", 12), f"{where}.steps", lo=1))
+                  replicate, _int(f.get("steps", 12), f"{where}.steps", lo=1))
 
 
 def _default_backend() -> str:
