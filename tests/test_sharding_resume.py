@@ -91,3 +91,8 @@ def test_resume_after_sigkill_equals_uninterrupted(tmp_path):
     pd.testing.assert_frame_equal(read_runs(tmp_path / "ref"), read_runs(out))
     assert (out / "summary.md").read_text().split("## Convergence")[1] == \
         (tmp_path / "ref" / "summary.md").read_text().split("## Convergence")[1]
+    # once more, nothing left to run: the session that computed the runs stays on record
+    assert cli(args).returncode == 0
+    last = json.loads((out / "meta.json").read_text())
+    assert last["skipped_runs"] == 60 and last["groups"] == []
+    assert last["earlier"] == [meta] and "earlier" not in meta

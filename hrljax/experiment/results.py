@@ -307,7 +307,17 @@ class ResultStore:
             pass
 
     def write_meta(self, meta: dict[str, Any]) -> None:
-        atomic_write_text(self.out / META, json.dumps(meta, indent=1, default=repr))
+        """Write this session's record. A folder run again (resumed, or finished and only
+        reduced again) keeps the earlier sessions' records under ``earlier``, oldest first:
+        their times, commits and program timings are not lost to the last session's."""
+        path = self.out / META
+        try:
+            old = json.loads(path.read_text()) if path.exists() else None
+        except (OSError, json.JSONDecodeError):
+            old = None
+        if isinstance(old, dict):
+            meta = dict(meta, earlier=old.pop("earlier", []) + [old])
+        atomic_write_text(path, json.dumps(meta, indent=1, default=repr))
 
 
 def results_folder(name: str, env_var: str | None = None, root: Path = Path("..") / "results") -> Path:
