@@ -84,11 +84,14 @@ BAD_REPORTING.append(('[[figure]]\nname = "pol"\nkind = "policy"\nreplicate = "m
                       "figure[0].replicate = \"median\" needs kind = \"policy\" or \"trajectory\" and metric"))
 BAD_REPORTING.append(('[[figure]]\nname = "pol"\nkind = "policy"\nreplicate = "median"\nmetric = "rewrd"\n',
                       "figure 'pol': unknown metric 'rewrd' (did you mean 'reward'?)"))
+BAD_REPORTING.append(('[[figure]]\nname = "pol"\nkind = "policy"\nreplicate = 16\n',
+                      "figure 'pol': replicate = 16 is out of range: the experiment runs 16 replicate(s) a cell"))
 
 
 @pytest.mark.parametrize("extra,expected", BAD_REPORTING,
                          ids=["ratio", "compare-metrics", "compare-paper", "policy", "trajectory", "heatmap",
-                              "replicate-word", "median-without-metric", "median-unknown-metric"])
+                              "replicate-word", "median-without-metric", "median-unknown-metric",
+                              "replicate-out-of-range"])
 def test_bad_reporting_is_caught_before_running(extra, expected, tmp_path, capsys):
     f = tmp_path / "bad.toml"
     f.write_text('[env]\nname = "bag_shake"\n[learner]\nname = "q_lambda"\n[trial]\nname = "episodic"\n' + extra)

@@ -62,6 +62,9 @@ def check_run_figure(grid, fig_spec) -> None:
     from hrljax.core.types import Learner
 
     what = f"figure '{fig_spec.name}'"
+    if isinstance(fig_spec.replicate, int) and fig_spec.replicate >= grid.replicates:
+        raise SpecError(f"{what}: replicate = {fig_spec.replicate} is out of range: the experiment runs "
+                        f"{grid.replicates} replicate(s) a cell, numbered from 0")
     chosen = grid.select(fig_spec.where, what)
     if len(chosen) != 1:
         raise SpecError(f"{what}: where = {fig_spec.where} selects {len(chosen)} cells; it must select exactly one")
