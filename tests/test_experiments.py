@@ -8,12 +8,9 @@ import numpy as np
 import pytest
 
 from hrljax.core import keys
-from hrljax.experiment import reduce
 from hrljax.experiment.grid import resolve
-from hrljax.experiment.plots import check_heatmap_axes
-from hrljax.experiment.policy import check_run_figure
-from hrljax.experiment.results import metric_records
-from hrljax.experiment.spec import RUN_FIGURES, available_experiments, load_spec
+from hrljax.experiment.runner import check_reporting
+from hrljax.experiment.spec import available_experiments, load_spec
 
 
 @pytest.mark.parametrize("name", sorted(available_experiments()))
@@ -21,12 +18,7 @@ def test_experiment_file_resolves_and_reports(name):
     spec = load_spec(name)
     grid = resolve(spec)
     assert grid.cells and grid.groups
-    reduce.validate_reporting([m["name"] for m in metric_records(grid)], spec.table, spec.claims, spec.compares,
-                              spec.figures)
-    for fig in spec.figures:
-        if fig.kind in RUN_FIGURES:
-            check_run_figure(grid, fig)
-        check_heatmap_axes([c.settings for c in grid.cells], fig)
+    check_reporting(spec, grid)
 
 
 def _program_and_params(spec, **where):

@@ -371,14 +371,7 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
     grid = resolve(spec)
     checkpoint_every = spec.checkpoint_every if opts.checkpoint_every is None else opts.checkpoint_every
     segments = [checkpoint_segments(group, checkpoint_every) for group in grid.groups]  # before anything compiles
-    reduce.validate_reporting([m["name"] for m in metric_records(grid)], spec.table, spec.claims, spec.compares,
-                              spec.figures)
-    for fig in spec.figures:
-        if fig.kind in RUN_FIGURES:
-            from hrljax.experiment.policy import check_run_figure
-
-            check_run_figure(grid, fig)
-        check_heatmap_axes([c.settings for c in grid.cells], fig)
+    check_reporting(spec, grid)
     out = Path(opts.out) if opts.out is not None else Path("results") / spec.name
     environment = environment_record()  # the code and machine as the run starts (the tree may change while it runs)
     store = ResultStore(out, grid, fresh=opts.fresh)
@@ -455,6 +448,21 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
         store.write_meta(meta)
         reduce.write_summary(out)
     return result
+
+
+def check_reporting(spec: ExperimentSpec, grid: Grid) -> None:
+    """Before anything compiles: every name the tables and figures use exists, and every
+    figure can be drawn from this grid (a :class:`SpecError` naming what is wrong)."""
+    from hrljax.experiment import reduce
+
+    reduce.validate_reporting([m["name"] for m in metric_records(grid)], spec.table, spec.claims, spec.compares,
+                              spec.figures)
+    for fig in spec.figures:
+        if fig.kind in RUN_FIGURES:
+            from hrljax.experiment.policy import check_run_figure
+
+            check_run_figure(grid, fig)
+        check_heatmap_axes([c.settings for c in grid.cells], fig)
 
 
 def bench_program(spec: ExperimentSpec, runs: int, repeats: int = 1) -> dict[str, Any]:
