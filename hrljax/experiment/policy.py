@@ -95,10 +95,11 @@ def median_run(prs, cell_index: int, column: str) -> tuple[int, float]:
     return int(block["replicate"].to_numpy()[order[0]]), median
 
 
-def render_run_figure(ctx, fig_spec, prs=None) -> None:
+def render_run_figure(ctx, fig_spec, prs) -> None:
     """Rerun the figure's run and draw it: its greedy policy after learning (``policy``)
     or its course while learning, the first ``steps`` steps (``trajectory``). ``prs``
-    (the per-run statistics) is needed for ``replicate = "median"``."""
+    (the per-run statistics of :func:`~hrljax.experiment.reduce.per_run_stats`) picks the
+    run for ``replicate = "median"``."""
     from hrljax.experiment.reduce import stat_column
 
     cells = ctx.select(fig_spec.where, f"figure '{fig_spec.name}'")
