@@ -10,7 +10,8 @@
 #            on the same warm machine
 #   phase 5: CQ(lambda) vs Q(lambda) on MJX, 1000 replicates, one program, fastest variant
 #   phase 6: phases 4 and 5 cut to one call: the benchmark (with 2000 bags), command buffers
-#            at 2000 bags, and CQ vs Q on MJX with them if they were 5 % faster, in the time left
+#            at 2000 bags, and CQ vs Q on MJX with them if they were 5 % faster, in the time left;
+#            then, if time is left, the kernels of one physics step (benchmarks/mjx_kernels.py)
 #   phase 7: IT_bf wall following at its GPU replicates (1000 robots), then the four kinds of
 #            human (256 each) in the time left (REPRODUCE.md section 4)
 #   phase 8: DQN table balancing, Table 2 at the paper's size (3 policies x 20 runs x 50 000
@@ -69,8 +70,11 @@ case "$phase" in
    cp "$OUT/bench_mjx.json" /tmp/var/default.json
    variant cmdbuf "$cmdbuf" --actions 20 --repeats 1  # as the benchmark measured the default
    pick_fastest
-   cq_vs_q $((585 - SECONDS)) ;;
+   cq_vs_q $((585 - SECONDS))
+   # in the time left: the kernels of one physics step as this GPU's compiler emits them
+   left=$((590 - SECONDS)); [ "$left" -gt 20 ] && XLA_FLAGS= run "$left" python3 benchmarks/mjx_kernels.py \
+     --bags 2000 --out "$OUT/mjx_kernels.json" ;;
 esac
 } > "$log" 2>&1
 tar czf "$OUT/gpu_results_$phase.tgz" --exclude='runs.parquet' --exclude='done.parquet' --exclude='partial' gpu_results
-grep -E "^== |^N=|x NumPy|results in" "$log" | head -40
+grep -E "^== |^N=|x NumPy|results in|kernels and" "$log" | head -40
