@@ -12,7 +12,13 @@ episodes
     L_ave = (S_{n-N} + ... + S_{n-1}) / N                                        (Eq. 4)
 
 the episode is *semi-autonomous* iff ``L_ave < Lambda`` (Eq. 6, ``performance_threshold``),
-except that episodes ``1..K`` (``forced_autonomous``, footnote 4) are always autonomous.
+strictly, as Eq. 6 and Fig. 3 write it ("If L_ave < Lambda"). Sec. 3's wording ("L_ave
+greater than Lambda indicates that the robot's learning performance is high, otherwise,
+human intervention is allowed") and Fig. 10's step 4 ("L_ave <= Lambda") would also ask
+at ``L_ave = Lambda``, which with N = 5 and Lambda = 0.6 is three successes out of five
+(exact in float32); we follow the equation, so three successes keep the robot
+autonomous (with fixed Lambda; the adaptive mode follows Fig. 10's own tests). Episodes
+``1..K`` (``forced_autonomous``, footnote 4) are always autonomous.
 Fig. 3 initialises ``L_ave = 0``: episodes before the first count as failures (this
 matters only when ``K < N``). In a semi-autonomous episode the advisor is asked once, at
 the start, and its linguistic commands change the Q table; otherwise the advisor is not

@@ -17,8 +17,9 @@ Fig. 5 draws it (there is no replay memory in the paper):
     g_t = grad J, rescaled to norm ``clip`` if its norm is larger                 (Eq. 7)
     theta_{t+1} = theta_t - alpha g_t                                            (Eq. 8)
 
-and the target network copies the main one every ``target_every`` episodes (5,
-REPRODUCE.md; the paper: "the weights of the target network are updated" periodically).
+and the target network copies the main one every ``target_every`` episodes (the paper:
+"Every five episodes (t), the target network is updated in synchrony with the main
+network", Sec. 3).
 
 Readings:
 
@@ -162,7 +163,7 @@ def dqn_schema() -> Schema:
              doc="random-action probability of Eq. 4 (greedy 0, '10-greedy' 0.1, '20-greedy' 0.2)"),
         Float("clip", 1.0, lo=0.0, lo_open=True, source="assumption",
               doc="gradient-norm threshold of Eq. 7 ('the maximum loss limit'; not given)"),
-        Int("target_every", 5, lo=1, hi=1_000_000, source="REPRODUCE.md section 5",
+        Int("target_every", 5, lo=1, hi=1_000_000, source="table-balancing paper Sec. 3",
             doc="episodes between copies of the main network into the target network"),
         Int("conv1", 16, lo=1, hi=1024, static=True, source=f"{src} Sec. 3", doc="channels of the first convolution"),
         Int("conv2", 32, lo=1, hi=1024, static=True, source=f"{src} Sec. 3", doc="channels of the second convolution"),

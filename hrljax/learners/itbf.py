@@ -42,7 +42,10 @@ recursion, and stated here because they change numbers):
 * Step 4 stores the ensemble's estimate as ``u[m - 1]`` when it stores ``s[m]``, so
   ``u[k]`` is the estimate at the state *after* ``s[k]``, and the recursion ``X_k = lambda
   (X_{k+1} + T) + (1 - lambda) u[k]`` mixes the observed chain with the next state's
-  estimate: the usual lambda-return (``bootstrap = "next"``, the default). The printed
+  estimate (``bootstrap = "next"``, the default). This is the recursion as printed, not
+  the textbook lambda-return of Eq. 4's one-step target ``T + Tbf(s_{k+1})``, which would
+  be ``T + lambda X_{k+1} + (1 - lambda) u[k]``: the printed one leaves ``(1 - lambda) T``
+  out of each item (0.26 s at lambda2 = 0.15), and we keep it as printed. The printed
   step 8 starts from ``u[m - 1]``, which does not exist yet when it runs, and stops at
   ``k = 1`` although it updates ``s[0]``: we start it from the newest item's estimate and
   run both recursions down to the item being updated, as step 9 does ("for k = m-1, ...,
@@ -56,8 +59,8 @@ recursion, and stated here because they change numbers):
 * Which decision policy leaves when an observation policy joins: the paper does not
   say. The one with the lowest mean ``Q`` over its states leaves, and starts again in the
   observation pool with no states and a new vigilance (so the two pools keep their sizes).
-* ``Q`` stays below ``-1e-30`` in the logarithm (``Tbf`` at most about 1,300 s at
-  T = 0.3 s), so that a policy that has never failed has a large finite ``Tbf``.
+* ``Q`` stays below ``-1e-30`` in the logarithm (``Tbf`` at most
+  ``-50 T ln(1e-30)``, about 1,040 s at T = 0.3 s), so that a policy that has never failed has a large finite ``Tbf``.
 
 Observation-to-decision transfers happen at punishments, after the updates, when the
 experience set is empty, so no stored state refers to a network that is reset.
