@@ -193,12 +193,12 @@ def test_the_fixed_order_sum_is_the_halving_tree():
 
 
 def test_the_camera_sees_the_far_edge_rise_with_the_tilt_and_grey_is_luma():
-    render = jax.jit(lambda t: camera.render(jnp.radians(t), 0.4, jnp.radians(40.0), 1.0, jax.random.key(0), 0.0,
+    render = jax.jit(lambda t: camera.render(jnp.radians(t), 0.23, jnp.radians(40.0), 1.0, jax.random.key(0), 0.0,
                                              128, 170, False))
     rows = [far_edge_row(render(t)) for t in (-8.0, -3.5, 0.0, 3.5, 8.0)]
     assert rows == sorted(rows, reverse=True) and len(set(rows)) == 5, rows  # higher table, higher edge
     rgb = render(2.0)
-    grey = camera.render(jnp.radians(2.0), 0.4, jnp.radians(40.0), 1.0, jax.random.key(0), 0.0, 128, 170, True)
+    grey = camera.render(jnp.radians(2.0), 0.23, jnp.radians(40.0), 1.0, jax.random.key(0), 0.0, 128, 170, True)
     np.testing.assert_allclose(np.asarray(grey[..., 0]), np.asarray(rgb) @ np.array([0.299, 0.587, 0.114]), atol=1e-6)
     env = TableBalance({"image_size": "84x112", "colour": "grey"})
     obs, _ = env.reset(jax.random.key(0), env.schema.leaves())

@@ -35,8 +35,13 @@ Readings (the paper leaves these open; each is a setting):
   action as the best one, the paper's definition.
 * The heights of ``a_up``/``a_upup`` are taken from the same angles (3.5 and 7 deg); the
   paper's measured corrections, 2.34 and 6.81 deg (Table 3), are of the same size.
-* Geometry (table length 0.4 m, hip at mid-reach, camera placement) is in
-  :mod:`.camera` and the settings below; all are assumptions sized for a NAO.
+* Geometry: the paper's table, "31 cm wide, 23 cm long" (Sec. 4), held across its
+  length (the robot and the human each hold a 31 cm side with both hands, facing each
+  other), so the tilt is taken over 0.23 m (``table_length_m``; until 2026-12-17 an assumed
+  0.40 m). The hip starts at mid-reach; the camera's placement is in :mod:`.camera`, an
+  assumption sized for a NAO. The length does not change the dynamics (an action's hip
+  move is ``L sin`` of its angle, so it cancels in the tilt), only the picture and the
+  leg's reach.
 
 Why no MJX here (DESIGN.md sketches ``table_balance/`` with an MJX pose): the paper's robot is
 position-controlled and its model is kinematic (Eqs. 1-3 give the hip height from the knee,
@@ -92,8 +97,8 @@ def table_balance_schema() -> Schema:
               doc="|tilt| from which the state is upup / downdown"),
         Float("reward_balanced", 0.5, source=f"{src} Sec. 3, Fig. 4", doc="reward when the table ends balanced"),
         Float("reward_unbalanced", -0.3, source=f"{src} Sec. 3, Fig. 4", doc="reward otherwise"),
-        Float("table_length_m", 0.40, lo=0.1, hi=2.0, unit="m", source="assumption",
-              doc="distance between the robot's and the human's hands"),
+        Float("table_length_m", 0.23, lo=0.1, hi=2.0, unit="m", source=f"{src} Sec. 4 (31 cm wide, 23 cm long)",
+              doc="distance between the robot's and the human's hands: the table's length"),
         Float("knee_deg", 96.0, lo=59.0, hi=180.0, unit="deg", source="assumption",
               doc="interior knee angle at the start of each episode: hip at mid-reach (151 mm)"),
         Float("pitch_jitter_deg", 0.5, lo=0.0, hi=10.0, unit="deg", source="assumption",

@@ -1,7 +1,8 @@
 """What the NAO's head camera sees of the table: a small ray caster in JAX.
 
-The paper's states are photographs from the robot's upper camera (320 x 240, resized to
-128 x 170, 84 x 112 or 84 x 84, RGB or grey; Sec. 4.1, Fig. 6). We have no photographs to
+The paper's states are photographs from the robot's lower camera (Sec. 1: "we utilized
+the lower camera"; 320 x 240, resized to 128 x 170, 84 x 112 or 84 x 84, RGB or grey;
+Sec. 4.1, Fig. 6). We have no photographs to
 learn from in bulk, so each observation is rendered from the table's pose: one ray per
 sub-pixel from the camera, the nearest of four surfaces it meets gives the colour.
 
@@ -13,8 +14,9 @@ Scene (metres; x from the robot towards the human, y to the robot's left, z up):
 * the human's torso behind the far edge (a vertical rectangle, shirt colour);
 * the floor (z = 0) and the room's far wall.
 
-The camera is the NAO's upper camera (60.9 x 47.6 deg field of view, NAO H25 datasheet)
-a little behind the robot's hands, pitched down to the table; it rides on the robot, so
+The camera is the NAO's lower camera (60.9 x 47.6 deg field of view, the same for both
+cameras, NAO H25 datasheet; tilted about 40 deg down in the head, ``pitch_deg``) a little
+behind the robot's hands, looking down at the table; it rides on the robot, so
 when the hip moves the camera moves with the table's near edge (what the image shows is
 the tilt, not the robot's height). Colours are shaded by a light from above (Lambert),
 so a tilted table top is also a little darker or lighter.
@@ -41,10 +43,10 @@ from hrljax.core.numerics import dot3
 SCENE = {
     "camera_back_m": 0.06,  # camera behind the hands: NAO's head above its shoulders
     "camera_up_m": 0.24,  # camera above the hands: NAO's head to wrist height, arms forward
-    "pitch_deg": 40.0,  # looks down so the far edge sits in the upper part of the image (Fig. 3a)
-    "hfov_deg": 60.9,  # NAO H25 upper camera
+    "pitch_deg": 40.0,  # the lower camera's own tilt in the head (39.7 deg, NAO H25), the head level
+    "hfov_deg": 60.9,  # NAO H25 cameras (upper and lower alike)
     "vfov_deg": 47.6,
-    "table_width_m": 0.30,
+    "table_width_m": 0.31,  # the paper's table, Sec. 4 (its length is the env's table_length_m)
     "rim_m": 0.015,  # darker band round the top: the table's edge
     "torso_gap_m": 0.10,  # human's torso behind the far edge
     "torso_half_width_m": 0.22,
