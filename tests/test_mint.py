@@ -225,6 +225,7 @@ RESOLVE_CASES = [
     ([0.0, 2.0, 1.0], 0.0, 2, 0, 1.0),  # beta = 0: a sub-optimal suggestion is followed (line 21 reading)
     ([0.0, 2.0, 1.0], 0.6, 2, 0, 1.0),  # questioned w.p. beta, human always accepts
     ([0.0, 2.0, 1.0], 0.6, 1, 2, 0.3),  # questioned w.p. beta, accepted w.p. 0.3
+    ([0.0, 2.0, 1.0], 0.9, 0, 0, 1.0),  # the human endorses a sub-optimal proposal: not questioned
 ]
 
 

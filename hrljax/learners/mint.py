@@ -18,7 +18,11 @@ A (Alg. 3), plus a self-confidence beta. Per step (the ``mint`` trial runs the l
   another action according to its updated policy", Sec. 3.1.1); a suggestion a_h is
   executed unless it is not optimal under Q (a_h not among the Q-best available
   actions), in which case with probability beta the robot questions it (line 15,
-  ``robot_rejections``) and, if the human accepts, executes a_pi instead.
+  ``robot_rejections``) and, if the human accepts, executes a_pi instead. A suggestion
+  equal to the robot's own proposal (the human endorsing an explored or advised a_pi) is
+  not questioned: the robot would be questioning its own action, which Sec. 3.5's "question
+  an action suggested by the human if it contradicts the robot's learned Q-function" does
+  not mean. Either way a_pi is executed, so this changes only the questioning counts.
 * **Learning**: Q from ``(s, a, r, s')`` with ``r = r_mdp + eta r_sg`` (Eq. 6, Alg. 1
   line 25); A by Alg. 3: ``A(s, a_pi) -= 1`` on a rejection, ``A(s, a_h) += 1`` on a
   suggestion (whether or not it was executed), ``A(s, a) += f_h`` for feedback on the
@@ -152,7 +156,8 @@ class Mint(Learner):
         suggested = a_h >= 0
         a_h_safe = jnp.maximum(a_h, 0)
         q_optimal = best_actions(ls.rl.q[obs], mask)[a_h_safe]  # line 12
-        questioned = suggested & ~q_optimal & (jax.random.uniform(key) < ls.beta)  # lines 13-15
+        endorsed = a_h == a_pi  # the human agrees with the robot's own proposal: nothing to question
+        questioned = suggested & ~endorsed & ~q_optimal & (jax.random.uniform(key) < ls.beta)  # lines 13-15
         overridden = questioned & accepts  # lines 16-17
         action = jnp.where(suggested & ~overridden, a_h_safe, a_pi)  # lines 10, 17, 19, 21, 23
         return Resolution(action=action.astype(jnp.int32), executed=a_h != REJECT, questioned=questioned)

@@ -104,8 +104,8 @@ class MintNumpy:
             return {(a_pi, True, False): 1.0}
         if a_h == REJECT:
             return {(a_pi, False, False): 1.0}
-        if a_h in argmax_set(self.rl.Q[s], legal_actions(mask)):
-            return {(a_h, True, False): 1.0}
+        if a_h == a_pi or a_h in argmax_set(self.rl.Q[s], legal_actions(mask)):
+            return {(a_h, True, False): 1.0}  # an endorsement, or a Q-optimal suggestion
         out = {(a_h, True, False): 1.0 - self.beta}
         out[(a_pi, True, True)] = self.beta * p_accept
         key = (a_h, True, True)
