@@ -22,7 +22,10 @@ One control period, in this order:
    from it, as in the paper);
 6. a lap is complete when the robot's progress along the path reaches the next multiple
    of the path's length; after the last training lap the robot is put at a random point
-   of the unseen map's path.
+   of the unseen map's path. The learner is not told: the items still in its experience
+   set (fewer than M) are later chained to the unseen map's first states as if the robot
+   had driven there (the paper's robot "was freed" and drove on). That bends at
+   most M - 1 updates once per run (9 at the default M); we leave it.
 
 Per-lap metrics (the "episodes" of the results are laps): ``punishments``, ``errors``
 (periods the human considered wrong, punished or not: the ground truth a reader wants
