@@ -30,6 +30,9 @@ Readings:
 * A time-limit ending (``truncated``) bootstraps; only a balanced table ends an episode.
 * Weights start LeCun-normal, biases at zero (the paper does not say; JAX's default).
 * Pixels arrive in [0, 1].
+* Eq. 4's ties ("one of them is chosen at random") go to the first of the tied actions:
+  two float32 outputs of the network are practically never equal (an all-dead ReLU layer
+  would make them so, and such a network has learnt nothing under either rule).
 
 Convolutions are written as patches times a matrix (patches cut from the image by slicing,
 :func:`image_patches`, then a matrix product). Under ``vmap`` over runs, each run having
