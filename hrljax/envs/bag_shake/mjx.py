@@ -131,12 +131,13 @@ Readings of the papers, and what the simulation says about them:
   simulated bag: a drop at ``a_d`` does remove the normal load (Eq. 8, to 2 % at
   ``a_d = g``), but the sideways pull of a hanging, swinging bag is made by the same
   effective gravity ``g - a_d`` (a pendulum's restoring force), so the knot slips less,
-  the closer ``a_d`` is to g (2.4 mm per Y move at rest, 1.0 mm at ``a_d = g``). Even
-  with the simulated sideways pull held fixed, the shared knot model only gains from a
-  lower normal load while both handles stay taut (``dE/dF_z = 1/(2 cos alpha) - mu``);
-  once one handle goes slack its whole tension ``sqrt(F_z^2 + F_side^2)`` counts, and
-  ``E`` falls again as ``F_z -> 0``. The paper's argument holds the objects' sideways
-  acceleration fixed, as if they were rigidly attached to the gripper.
+  the closer ``a_d`` is to g (2.4 mm per Y move at rest, 1.0 mm at ``a_d = g``). With
+  the sideways pull held fixed, the shared knot model does gain from a lower normal
+  load, at the rate ``-dE/dF_z = mu - 1/(2 cos alpha)`` (:mod:`.knot` keeps both handles
+  loaded for every load, so the rate holds down to ``F_z = 0``); in the pendulum the
+  sideways pull falls with the normal load and the loss wins. The paper's argument holds
+  the objects' sideways acceleration fixed, as if they were rigidly attached to the
+  gripper.
 * The time-scale constants ``slip_mobility``, ``relax_time_s`` and ``swing_damping`` are
   the kinematic backend's, calibrated on its closed-form swing; they are not retuned
   here. Under MJX physics the same knot is harder to open (the nonlinear swing's
