@@ -323,3 +323,28 @@ def test_checkpoints_are_refused_where_they_cannot_be_made(tmp_path):
         run_experiment(load_spec("itbf_wall_following", replicates=1), RunOptions(
             out=tmp_path / "b", progress=False, checkpoint_every=2))
     assert not (tmp_path / "a" / "spec.json").exists()
+
+
+def test_cells_that_share_run_keys_are_also_tested_paired(tmp_path):
+    """With pair_over the significance table adds the paired tests on the per-replicate
+    differences (scipy on the runs' own means); without it the cells are not paired."""
+    from scipy import stats as sps
+
+    compare = [{"label": "a vs b", "a": {"env.max_actions": 20}, "b": {"env.max_actions": 30},
+                "metrics": ["duration_s"], "window": "all"}]
+    for pair_over, paired in ((["env.max_actions"], True), ([], False)):
+        raw = tiny(env__max_actions=[20, 30], experiment__pair_over=pair_over, trial__episodes=3)
+        raw["compare"] = compare
+        out = tmp_path / f"paired{paired}"
+        run_experiment(load_spec(raw), RunOptions(out=out, progress=False))
+        sig = pd.read_csv(out / "significance.csv").iloc[0]
+        means = pd.read_parquet(out / "runs.parquet").groupby(["env.max_actions", "replicate"])["duration_s"].mean()
+        a, b = means.loc[20].sort_index().to_numpy(), means.loc[30].sort_index().to_numpy()
+        assert sig["welch_p"] == pytest.approx(sps.ttest_ind(a, b, equal_var=False).pvalue)
+        if paired:
+            assert sig["paired_n"] == 8 and np.ptp(a - b) > 0
+            assert sig["paired_t_p"] == pytest.approx(sps.ttest_rel(a, b).pvalue)
+            assert sig["wilcoxon_p"] == pytest.approx(sps.wilcoxon(a - b).pvalue)
+            assert "paired t / Wilcoxon p" in (out / "summary.md").read_text()
+        else:
+            assert sig["paired_n"] == 0 and np.isnan(sig["paired_t_p"])

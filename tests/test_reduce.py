@@ -86,3 +86,56 @@ def test_median_run_is_the_run_nearest_the_cells_median():
     prs.loc[prs["cell"] == 1, "share_y:last"] = np.nan
     with pytest.raises(ResultsError, match="no run of cell 1 has a finite 'share_y:last'"):
         median_run(prs, 1, "share_y:last")
+
+
+def test_paired_matches_scipy_and_drops_incomplete_pairs():
+    rng = np.random.default_rng(3)
+    base = rng.normal(10.0, 3.0, 30)
+    a, b = base + rng.normal(0.6, 0.5, 30), base.copy()
+    a[4], b[7] = np.nan, np.inf  # a run left out on either side leaves its pair out
+    keep = np.isfinite(a) & np.isfinite(b)
+    pt = stats.paired(a, b)
+    t, tp = sps.ttest_rel(a[keep], b[keep])
+    assert pt.n == 28 and pt.mean_diff == pytest.approx(np.mean(a[keep] - b[keep]))
+    assert pt.t == pytest.approx(t) and pt.t_p == pytest.approx(tp)
+    assert pt.wilcoxon_p == pytest.approx(sps.wilcoxon(a[keep] - b[keep]).pvalue)
+    # the pairing is what makes the shift visible: the unpaired tests do not see it
+    assert pt.t_p < 1e-3 and stats.two_sample(a, b).welch_p > 0.1
+    same = stats.paired([1.0, 2.0, 3.0], [1.0, 2.0, 3.0])
+    assert (same.t_p, same.wilcoxon_p, same.mean_diff) == (1.0, 1.0, 0.0)
+    shifted = stats.paired([2.0, 3.0, 4.0, 5.0, 6.0, 7.0], [1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
+    assert shifted.t_p == 0.0 and shifted.wilcoxon_p == pytest.approx(sps.wilcoxon([1.0] * 6).pvalue)
+    with pytest.raises(ValueError, match="matched one to one"):
+        stats.paired([1.0, 2.0], [1.0])
+
+
+def test_paired_values_are_matched_on_the_replicate():
+    from hrljax.experiment.reduce import _by_replicate
+
+    prs = pd.DataFrame({"cell": [0, 0, 0, 1, 1, 1], "replicate": [0, 1, 2, 2, 0, 1],
+                        "x": [1.0, 2.0, 3.0, 30.0, 10.0, 20.0], "t": [np.inf, 4.0, 2.0, 5.0, np.inf, 1.0],
+                        "nonfinite": [False, False, False, False, False, True]})
+    prs.attrs["episodes"] = {0: 6, 1: 6}
+    a, b = _by_replicate(prs, 0, 1, "x", censor=False)
+    np.testing.assert_array_equal(a, [1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(b, [10.0, np.nan, 30.0])  # cell 1's replicate 1 was left out
+    a, b = _by_replicate(prs, 0, 1, "t", censor=True)  # never: one episode past the end
+    np.testing.assert_array_equal(a, [7.0, 4.0, 2.0])
+    np.testing.assert_array_equal(b, [7.0, np.nan, 5.0])
+
+
+def test_paper_verdict_against_an_iqr_that_ends_at_never():
+    from pathlib import Path
+
+    from hrljax.experiment.reduce import Context, claim_table
+    from hrljax.experiment.spec import Claim, TableSpec, Threshold
+
+    record = {"cells": [{"index": 0, "label": {}, "settings": {}}], "columns": [], "metrics": []}
+    table = TableSpec(None, 3, [Threshold("t", "reward", "above", 0.0)], [])
+    claims = [Claim(f"paper {v}", v, "t", "all", {}) for v in (2.0, 30.0, 1.0)]
+    ctx = Context(Path("."), record, table, claims, [], [])
+    prs = pd.DataFrame({"cell": [0] * 4, "t": [4.0, 6.0, np.inf, np.inf], "nonfinite": [False] * 4})
+    verdict = claim_table(ctx, prs).set_index("paper")["paper_inside_interval"]
+    # IQR [5.5, never]: 30 episodes (or never) is inside, 2 and 1 are outside
+    assert (verdict[30.0], verdict[2.0], verdict[1.0]) == (True, False, False)
+    assert stats.median_iqr(prs["t"]).q25 == 5.5

@@ -11,8 +11,12 @@ folder:
 2. per cell: mean and 95 % bootstrap CI over runs of each of those, median and IQR of
    each threshold with the share of runs that reached it (:mod:`hrljax.experiment.stats`);
 3. the paper's numbers (``[[paper]]``) beside ours, and the significance tests of
-   ``[[compare]]`` (Welch t and Mann-Whitney U on per-run values, paired cells matched on
-   every other grid column).
+   ``[[compare]]``: Welch t and Mann-Whitney U on per-run values, each cell of ``a``
+   compared with the cells of ``b`` that agree with it on every other grid column; where
+   the two cells share their run keys (they differ only in ``experiment.pair_over``
+   settings), run r of one and run r of the other saw the same random numbers, and the
+   paired t and Wilcoxon signed-rank tests on the per-replicate differences are given
+   too (pooled comparisons are tested unpaired).
 
 Written to ``summary.csv`` (one row per cell) and ``summary.md`` (all three tables).
 """
@@ -233,7 +237,8 @@ def claim_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
             else:
                 ci = stats.mean_ci(sub[col])
                 ours, lo, hi, what = ci.mean, ci.lo, ci.hi, "mean [95% CI]"
-            inside = lo <= claim.value <= hi if np.isfinite(lo) and np.isfinite(hi) else None
+            # an IQR may end at "never" (+inf): a paper value above its lower quartile is inside
+            inside = None if np.isnan(lo) or np.isnan(hi) else bool(lo <= claim.value <= hi)
             rows.append({"claim": claim.claim, "cell": cell["index"], "where": _describe(cell["label"]),
                          "stat": claim.stat, "window": "" if is_threshold else claim.window, "paper": claim.value,
                          "ours": ours, "lo": lo, "hi": hi, "ours_is": what, "runs": len(sub),
@@ -262,6 +267,7 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                     pairs.append(([ca["index"]], [cb["index"]], _describe(ca["label"]), _describe(cb["label"]),
                                   _describe(key) if key else ""))
         for ia, ib, name_a, name_b, within in pairs:
+            matched = len(ia) == len(ib) == 1 and ctx.cells[ia[0]]["key_id"] == ctx.cells[ib[0]]["key_id"]
             for stat in comp.stats:
                 col = stat_column(ctx, stat, comp.window)
                 a = prs.loc[prs["cell"].isin(ia) & ~prs["nonfinite"], col] if col in prs else []
@@ -272,6 +278,8 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                     # slowest of that cell
                     a, b = (_censored(prs, ids, col) for ids in (ia, ib))
                 ts = stats.two_sample(a, b)
+                pt = stats.paired(*_by_replicate(prs, ia[0], ib[0], col, censor=col == stat)) if (
+                    matched and col in prs) else stats.Paired(0, np.nan, np.nan, np.nan, np.nan)
                 better = ctx.better(stat)
                 improvement = (better or 1) * (ts.mean_a - ts.mean_b) / abs(ts.mean_b) * 100 if ts.mean_b else np.nan
                 pp = comp.paper.get(stat, {})
@@ -284,16 +292,29 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                     "mean_a": ts.mean_a, "mean_b": ts.mean_b, "n_a": ts.n_a, "n_b": ts.n_b,
                     "improvement_pct": improvement, "welch_t": ts.welch_t, "welch_p": ts.welch_p,
                     "mwu_u": ts.mwu_u, "mwu_p": ts.mwu_p,
+                    "paired_n": pt.n, "paired_t_p": pt.t_p, "wilcoxon_p": pt.wilcoxon_p,
                     "paper_a": pp.get("a", np.nan), "paper_b": pp.get("b", np.nan),
                     "paper_improvement_pct": paper_imp, "paper_p": pp.get("p", np.nan),
                 })
     return pd.DataFrame(rows)
 
 
-def _censored(prs: pd.DataFrame, cells: list[int], col: str) -> np.ndarray:
+def _by_replicate(prs: pd.DataFrame, cell_a: int, cell_b: int, col: str, censor: bool):
+    """The values of ``col`` in two cells, matched on the replicate (the runs with the same
+    run key); a run that was left out (non-finite) leaves its pair out (NaN)."""
+    def values(cell):
+        rows = prs[prs["cell"] == cell]
+        x = _censored(prs, [cell], col, finite_only=False) if censor else rows[col].to_numpy(float)
+        return pd.Series(np.where(rows["nonfinite"], np.nan, x), index=rows["replicate"].to_numpy())
+
+    both = pd.concat([values(cell_a), values(cell_b)], axis=1, join="inner")
+    return both[0].to_numpy(float), both[1].to_numpy(float)
+
+
+def _censored(prs: pd.DataFrame, cells: list[int], col: str, finite_only: bool = True) -> np.ndarray:
     """Episodes to a threshold of the finite runs of ``cells``, never (inf) replaced by one
     episode past the end of the run's own cell; runs that did not measure it (NaN) stay NaN."""
-    rows = prs[prs["cell"].isin(cells) & ~prs["nonfinite"]]
+    rows = prs[prs["cell"].isin(cells) & ~prs["nonfinite"]] if finite_only else prs[prs["cell"].isin(cells)]
     past_end = rows["cell"].map(prs.attrs.get("episodes", {})).to_numpy(float) + 1
     x = rows[col].to_numpy(float)
     return np.where(np.isposinf(x), past_end, x)
@@ -398,6 +419,11 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
             rows.append([c["claim"], c["where"], fmt(c["paper"]), f"{fmt_ci(c['ours'], c['lo'], c['hi'])} {c['ours_is']}",
                          str(c["runs"]), verdict, c["source"]])
         parts.append(_md_table(["claim", "cell", "paper", "ours", "runs", "paper vs our interval", "source"], rows))
+        parts += ["", "'inside': the paper's number lies within our 95 % CI of the mean (for episodes to a "
+                  "threshold, within our IQR). A CI narrows with the number of runs, so beside hundreds of "
+                  "runs a paper's number from one robot run is mostly 'outside' even where its claim (the "
+                  "direction, the ordering, the rough size) holds; the CIs are percentile-bootstrap ones, "
+                  "which cover a little less than 95 % in cells of few runs (about 90 % at 10)."]
     if len(compares):
         parts += ["", "## Significance", ""]
         rows = []
@@ -411,15 +437,22 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
             rows.append([name, stat,
                          f"{fmt(c['mean_a'])} vs {fmt(c['mean_b'])}", paper_ab,
                          _pct(c["improvement_pct"]), _pct(c["paper_improvement_pct"]),
-                         fmt(c["welch_p"]), fmt(c["mwu_p"]), fmt(c["paper_p"]), f"{c['n_a']} / {c['n_b']}"])
+                         fmt(c["welch_p"]), fmt(c["mwu_p"]),
+                         "-" if not c["paired_n"] else f"{fmt(c['paired_t_p'])} / {fmt(c['wilcoxon_p'])}",
+                         fmt(c["paper_p"]), f"{c['n_a']} / {c['n_b']}"])
         parts.append(_md_table(["comparison", "metric", "ours a vs b", "paper a vs b", "ours improvement",
-                                "paper improvement", "Welch p", "Mann-Whitney p", "paper p", "runs"], rows))
+                                "paper improvement", "Welch p", "Mann-Whitney p", "paired t / Wilcoxon p",
+                                "paper p", "runs"], rows))
         parts += ["", "Improvement is signed so that positive means a is better than b (e.g. lower time, "
                   "higher reward, fewer episodes to a threshold); for a metric with no better direction "
                   "(e.g. the share of advised episodes) it is the plain change of a against b. Tests are two-sided, on per-run values "
                   "over many simulated runs (a run that never reaches a threshold counts as one episode past "
                   "the end); the papers test far fewer samples (episodes of one robot run, or a few "
-                  "subjects), so our p values are far smaller for the same effect size."]
+                  "subjects), so our p values are far smaller for the same effect size. Welch and Mann-Whitney "
+                  "treat the runs of a and b as independent; where a and b share their run keys "
+                  "(experiment.pair_over), run r of each saw the same random numbers and the paired t and "
+                  "Wilcoxon signed-rank tests on the per-replicate differences are the sharper ones ('-': not "
+                  "paired, or pooled over cells). No correction for multiple comparisons is applied."]
     if ctx.unmatched:
         parts += ["", "## Left out", "",
                   "These select no cell of this grid (a value mistyped in the experiment file, or the grid "

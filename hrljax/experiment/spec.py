@@ -86,7 +86,6 @@ class Claim:
     window: str  # "all" | "last" (ignored for thresholds)
     where: dict[str, Any]
     source: str = ""
-    tolerance: str = ""
 
 
 @dataclass
@@ -461,7 +460,7 @@ def _window(d: dict, where: str, default: str) -> str:
 
 def _claim(c: dict, i: int) -> Claim:
     where = f"paper[{i}]"
-    _allowed_keys(c, ("claim", "value", "metric", "stat", "window", "where", "source", "tolerance"), where)
+    _allowed_keys(c, ("claim", "value", "metric", "stat", "window", "where", "source"), where)
     if "claim" not in c or "value" not in c:
         raise SpecError(f"{where} needs claim and value")
     stat = c.get("stat", c.get("metric"))
@@ -472,7 +471,7 @@ def _claim(c: dict, i: int) -> Claim:
     if not isinstance(where_, dict):
         raise SpecError(f"{where}.where must be a table, e.g. {{ learner = \"q_lambda\" }}")
     return Claim(_str(c["claim"], f"{where}.claim"), _num(c["value"], f"{where}.value"), stat, window,
-                 where_, c.get("source", ""), c.get("tolerance", ""))
+                 where_, c.get("source", ""))
 
 
 def _compare(c: dict, i: int) -> Compare:

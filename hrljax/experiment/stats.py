@@ -9,6 +9,10 @@
   do) and NaN means "not measured" (left out).
 * :func:`two_sample`: Welch's t test and the Mann-Whitney U test between two sets of
   per-run values, as the papers test (two-sided).
+* :func:`paired`: the paired t test and the Wilcoxon signed-rank test on the differences
+  of matched runs (two-sided), for cells whose runs share their random numbers replicate
+  by replicate (``experiment.pair_over``): the tests above treat such runs as
+  independent and so lose the power the common random numbers give.
 """
 
 from __future__ import annotations
@@ -106,3 +110,35 @@ def two_sample(a, b) -> TwoSample:
             t, tp = stats.ttest_ind(a, b, equal_var=False)
         u, up = stats.mannwhitneyu(a, b, alternative="two-sided")
     return TwoSample(float(a.mean()), float(b.mean()), len(a), len(b), float(t), float(tp), float(u), float(up))
+
+
+@dataclass
+class Paired:
+    n: int  # matched pairs with both values finite
+    mean_diff: float  # mean of a - b
+    t: float
+    t_p: float
+    wilcoxon_p: float
+
+
+def paired(a, b) -> Paired:
+    """Paired tests on ``a[i] - b[i]``; pairs with a non-finite value on either side are left out."""
+    a = np.asarray(a, np.float64)
+    b = np.asarray(b, np.float64)
+    if a.shape != b.shape:
+        raise ValueError(f"paired samples must be matched one to one, got {a.shape} and {b.shape}")
+    keep = np.isfinite(a) & np.isfinite(b)
+    d = a[keep] - b[keep]
+    n = len(d)
+    if n < 2:
+        return Paired(n, float(d.mean()) if n else np.nan, np.nan, np.nan, np.nan)
+    if np.all(d == 0):  # the same value in every pair (e.g. both conditions always succeed)
+        return Paired(n, 0.0, 0.0, 1.0, 1.0)
+    with warnings.catch_warnings():  # ties and zero differences: scipy warns, the p values stand
+        warnings.simplefilter("ignore", (RuntimeWarning, UserWarning))
+        wp = stats.wilcoxon(d).pvalue
+        if np.all(d == d[0]):  # one common non-zero difference: no spread, t is infinite
+            t, tp = float(np.copysign(np.inf, d[0])), 0.0
+        else:
+            t, tp = stats.ttest_rel(a[keep], b[keep])
+    return Paired(n, float(d.mean()), float(t), float(tp), float(wp))
