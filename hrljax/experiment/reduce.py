@@ -267,7 +267,9 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                     pairs.append(([ca["index"]], [cb["index"]], _describe(ca["label"]), _describe(cb["label"]),
                                   _describe(key) if key else ""))
         for ia, ib, name_a, name_b, within in pairs:
-            matched = len(ia) == len(ib) == 1 and ctx.cells[ia[0]]["key_id"] == ctx.cells[ib[0]]["key_id"]
+            # one cell a side, with the same run keys (folders made before key_id was recorded: none)
+            key_ids = [ctx.cells[ids[0]].get("key_id") if len(ids) == 1 else None for ids in (ia, ib)]
+            matched = key_ids[0] is not None and key_ids[0] == key_ids[1]
             for stat in comp.stats:
                 col = stat_column(ctx, stat, comp.window)
                 a = prs.loc[prs["cell"].isin(ia) & ~prs["nonfinite"], col] if col in prs else []
