@@ -59,8 +59,9 @@ recursion, and stated here because they change numbers):
 * Which decision policy leaves when an observation policy joins: the paper does not
   say. The one with the lowest mean ``Q`` over its states leaves, and starts again in the
   observation pool with no states and a new vigilance (so the two pools keep their sizes).
-* ``Q`` stays below ``-1e-30`` in the logarithm (``Tbf`` at most
-  ``-50 T ln(1e-30)``, about 1,040 s at T = 0.3 s), so that a policy that has never failed has a large finite ``Tbf``.
+* ``Q`` stays below ``-1e-30`` in the logarithm (``Tbf`` at most ``-50 T ln(1e-30)``,
+  about 1,040 s at T = 0.3 s), so that a policy that has never failed has a large finite
+  ``Tbf``.
 
 Observation-to-decision transfers happen at punishments, after the updates, when the
 experience set is empty, so no stored state refers to a network that is reset.
