@@ -78,7 +78,7 @@ def draw_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: int, cells=N
 def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
     """One ``[[figure]]`` of an experiment (see :class:`hrljax.experiment.spec.Figure`)."""
     cells = ctx.select(fig_spec.where, f"figure '{fig_spec.name}'") if fig_spec.where else ctx.cells
-    colour = cell_colours(ctx.cells)
+    colour = cell_colours(cells)  # distinct within the figure, whatever the rest of the grid
     fig = Figure(figsize=(7.5, 4.2))
     ax = fig.subplots()
     bands = episode_bands(runs, fig_spec.metric, fig_spec.smoothing, fig_spec.band)
