@@ -139,3 +139,27 @@ def test_paper_verdict_against_an_iqr_that_ends_at_never():
     # IQR [5.5, never]: 30 episodes (or never) is inside, 2 and 1 are outside
     assert (verdict[30.0], verdict[2.0], verdict[1.0]) == (True, False, False)
     assert stats.median_iqr(prs["t"]).q25 == 5.5
+
+
+def test_episode_bands_match_numpy_and_stay_within_the_runs():
+    from hrljax.experiment.plots import episode_bands
+    rng = np.random.default_rng(3)
+    # a skewed, non-negative metric (a loss): 5 runs, mostly near 0, one large
+    x = np.abs(rng.normal(size=(2, 5, 4))) ** 3
+    runs = pd.DataFrame([{"cell": c, "replicate": r, "episode": e + 1, "loss": x[c, r, e]}
+                         for c in range(2) for r in range(5) for e in range(4)])
+    ci = episode_bands(runs, "loss").set_index(["cell", "episode"])
+    sd = episode_bands(runs, "loss", band="sd").set_index(["cell", "episode"])
+    clipped = 0
+    for c in range(2):
+        for e in range(4):
+            v = x[c, :, e]
+            clipped += v.mean() - 1.96 * v.std(ddof=1) / np.sqrt(5) < v.min()
+            half = 1.96 * v.std(ddof=1) / np.sqrt(5)
+            row = ci.loc[(c, e + 1)]
+            np.testing.assert_allclose(row["mean"], v.mean())
+            np.testing.assert_allclose(row["lo"], max(v.mean() - half, v.min()))
+            np.testing.assert_allclose(row["hi"], min(v.mean() + half, v.max()))
+            np.testing.assert_allclose(sd.loc[(c, e + 1), "lo"], v.mean() - v.std(ddof=1))
+    # the bare normal band of this sample leaves the runs' range somewhere; the drawn one never
+    assert clipped > 0 and (ci["lo"] >= 0).all()

@@ -1,7 +1,8 @@
 """Figures of a results folder: per-episode curves with the paper's numbers marked.
 
 ``curves.png``: for every metric of the table, the mean over runs per episode with a
-95 % confidence band (mean +- 1.96 standard errors), one line per cell. A paper number
+95 % confidence band (mean +- 1.96 standard errors, clipped to the runs' range), one line
+per cell. A paper number
 that is a mean over a window of episodes (``[[paper]]`` with ``window = "all"`` or
 ``"last"``) is drawn as a dashed segment over that window at the paper's value, in the
 colour of the cell it refers to, so our curve and the paper's claim stand side by side.
@@ -25,7 +26,9 @@ MAX_CELLS_IN_LEGEND = 12
 
 def episode_bands(runs: pd.DataFrame, metric: str, smoothing: float | None = None, band: str = "ci") -> pd.DataFrame:
     """Per cell and episode: mean of ``metric`` over runs with a band: ``"ci"``, the 95 %
-    normal confidence band of the mean; ``"sd"``, +-1 standard deviation over runs.
+    normal confidence band of the mean, clipped to the smallest and largest run (a mean
+    cannot lie outside them: with few, skewed runs the bare normal band of a loss or a
+    share went below 0); ``"sd"``, +-1 standard deviation over runs, not clipped.
 
     With ``smoothing`` (e.g. 0.8, the CQ paper's damping factor), each run's series is
     exponentially smoothed first: ``s_t = smoothing * s_{t-1} + (1 - smoothing) * x_t``.
@@ -35,11 +38,15 @@ def episode_bands(runs: pd.DataFrame, metric: str, smoothing: float | None = Non
         df[metric] = df.groupby(["cell", "replicate"], sort=False)[metric].transform(
             lambda x: x.ewm(alpha=1 - smoothing, adjust=False).mean())
     g = df.groupby(["cell", "episode"])[metric]
-    out = g.agg(["mean", "std", "count"]).reset_index()
+    out = g.agg(["mean", "std", "count", "min", "max"]).reset_index()
     sd = out["std"].fillna(0)
-    half = sd if band == "sd" else 1.96 * sd / np.sqrt(out["count"].clip(lower=1))
-    out["lo"], out["hi"] = out["mean"] - half, out["mean"] + half
-    return out
+    if band == "sd":
+        out["lo"], out["hi"] = out["mean"] - sd, out["mean"] + sd
+    else:
+        half = 1.96 * sd / np.sqrt(out["count"].clip(lower=1))
+        out["lo"] = np.maximum(out["mean"] - half, out["min"])
+        out["hi"] = np.minimum(out["mean"] + half, out["max"])
+    return out.drop(columns=["min", "max"])
 
 
 def cell_colours(cells) -> dict[int, str]:
