@@ -154,8 +154,8 @@ def test_episode_bands_match_numpy_and_stay_within_the_runs():
     for c in range(2):
         for e in range(4):
             v = x[c, :, e]
-            clipped += v.mean() - 1.96 * v.std(ddof=1) / np.sqrt(5) < v.min()
             half = 1.96 * v.std(ddof=1) / np.sqrt(5)
+            clipped += v.mean() - half < v.min()
             row = ci.loc[(c, e + 1)]
             np.testing.assert_allclose(row["mean"], v.mean())
             np.testing.assert_allclose(row["lo"], max(v.mean() - half, v.min()))
