@@ -3,8 +3,9 @@
 ``curves.png``: for every metric of the table, the mean over runs per episode with a
 95 % confidence band (mean +- 1.96 standard errors, clipped to the runs' range), one line
 per cell. A paper number that is a mean over a window of episodes (``[[paper]]`` with
-``window = "all"`` or ``"last"``) is drawn as a dashed segment over that window at the paper's value, in the
-colour of the cell it refers to, so our curve and the paper's claim stand side by side.
+``window = "all"`` or ``"last"``) is drawn as a dashed segment over that window at the
+paper's value, in the colour of the cell it refers to, so our curve and the paper's claim
+stand side by side.
 Experiment-specific figures (e.g. the CQ paper's Figs. 2, 8, 9) live with their
 experiments and reuse :func:`episode_bands`.
 """
