@@ -68,7 +68,8 @@ def draw_bands(ax, bands: pd.DataFrame, cells, colour: dict[int, str]) -> None:
 
 
 def draw_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: int, cells=None) -> None:
-    """The paper's window means of ``metric`` as dashed segments over their windows."""
+    """The paper's window means of ``metric`` as dashed segments over their windows (a
+    window of one episode, e.g. ``table.last = 1``, as a marker on it)."""
     shown = None if cells is None else {c["index"] for c in cells}
     for claim in ctx.claims:
         if claim.stat != metric:
@@ -76,7 +77,10 @@ def draw_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: int, cells=N
         x0 = 1 if claim.window == "all" else max(1, n_ep - ctx.table.last + 1)
         targets = [c for c in ctx.select(claim.where, "paper") if shown is None or c["index"] in shown]
         for c in targets:
-            ax.hlines(claim.value, x0, n_ep, colors=colour[c["index"]], linestyles="--", lw=1.2)
+            if x0 < n_ep:
+                ax.hlines(claim.value, x0, n_ep, colors=colour[c["index"]], linestyles="--", lw=1.2)
+            else:
+                ax.plot([n_ep], [claim.value], marker="D", ms=6, mfc="none", mec=colour[c["index"]], mew=1.5)
         if targets:
             ax.annotate(f"paper {claim.value:g} ({claim.window})", (n_ep, claim.value), fontsize=7,
                         ha="right", va="bottom")
