@@ -348,3 +348,6 @@ def test_cells_that_share_run_keys_are_also_tested_paired(tmp_path):
             assert "paired t / Wilcoxon p" in (out / "summary.md").read_text()
         else:
             assert sig["paired_n"] == 0 and np.isnan(sig["paired_t_p"])
+        # a table of one test: Holm leaves the sharper test's p as it is
+        assert sig["test"] == ("paired t" if paired else "Welch")
+        assert sig["holm_p"] == pytest.approx(sig["paired_t_p"] if paired else sig["welch_p"])

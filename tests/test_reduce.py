@@ -59,6 +59,30 @@ def test_two_sample_matches_scipy():
     assert ts.mwu_u == pytest.approx(u) and ts.mwu_p == pytest.approx(up)
 
 
+def test_holm_matches_the_step_down_procedure():
+    """Holm (1979) written as the procedure it is: test the smallest p at alpha / m, the
+    next at alpha / (m - 1), ..., and stop at the first that fails. The adjusted p value of
+    a hypothesis is the smallest alpha at which the procedure rejects it."""
+    def rejected(p, alpha):
+        order, out = np.argsort(p, kind="stable"), np.zeros(len(p), bool)
+        for k, i in enumerate(order):
+            if p[i] > alpha / (len(p) - k):
+                break
+            out[i] = True
+        return out
+
+    rng = np.random.default_rng(4)
+    p = np.concatenate([rng.uniform(0, 0.05, 6), rng.uniform(0, 1, 6)])
+    adj = stats.holm(np.insert(p, 3, np.nan))  # a row with no test stays NaN and is not counted
+    assert np.isnan(adj[3])
+    adj = np.delete(adj, 3)
+    alphas = np.unique(np.concatenate([adj, adj * (1 - 1e-9), [0.01, 0.05, 0.2]]))
+    for alpha in alphas[alphas < 1]:  # an adjusted p is capped at 1, where the two part
+        np.testing.assert_array_equal(adj <= alpha, rejected(p, alpha), err_msg=f"alpha={alpha}")
+    assert np.all(adj >= p) and np.all(adj <= 1.0)
+    assert stats.holm([0.01, 0.04, 0.03]).tolist() == pytest.approx([0.03, 0.06, 0.06])
+
+
 def test_mean_ci_covers_and_switches_to_normal_for_large_cells():
     rng = np.random.default_rng(2)
     x = rng.exponential(2.0, 300)

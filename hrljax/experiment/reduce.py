@@ -298,7 +298,14 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                     "paper_a": pp.get("a", np.nan), "paper_b": pp.get("b", np.nan),
                     "paper_improvement_pct": paper_imp, "paper_p": pp.get("p", np.nan),
                 })
-    return pd.DataFrame(rows)
+    table = pd.DataFrame(rows)
+    if len(table):
+        # the family-wise correction over every test of the table, each comparison by its
+        # sharper test: paired t where the runs are paired, Welch where they are not
+        paired_rows = table["paired_n"] > 0
+        table["test"] = np.where(paired_rows, "paired t", "Welch")
+        table["holm_p"] = stats.holm(np.where(paired_rows, table["paired_t_p"], table["welch_p"]))
+    return table
 
 
 def _by_replicate(prs: pd.DataFrame, cell_a: int, cell_b: int, col: str, censor: bool):
@@ -441,10 +448,10 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                          _pct(c["improvement_pct"]), _pct(c["paper_improvement_pct"]),
                          fmt(c["welch_p"]), fmt(c["mwu_p"]),
                          "-" if not c["paired_n"] else f"{fmt(c['paired_t_p'])} / {fmt(c['wilcoxon_p'])}",
-                         fmt(c["paper_p"]), f"{c['n_a']} / {c['n_b']}"])
+                         f"{fmt(c['holm_p'])} ({c['test']})", fmt(c["paper_p"]), f"{c['n_a']} / {c['n_b']}"])
         parts.append(_md_table(["comparison", "metric", "ours a vs b", "paper a vs b", "ours improvement",
                                 "paper improvement", "Welch p", "Mann-Whitney p", "paired t / Wilcoxon p",
-                                "paper p", "runs"], rows))
+                                f"Holm p (of {len(compares)})", "paper p", "runs"], rows))
         parts += ["", "Improvement is signed so that positive means a is better than b (e.g. lower time, "
                   "higher reward, fewer episodes to a threshold); for a metric with no better direction "
                   "(e.g. the share of advised episodes) it is the plain change of a against b. Tests are two-sided, on per-run values "
@@ -454,7 +461,10 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                   "treat the runs of a and b as independent; where a and b share their run keys "
                   "(experiment.pair_over), run r of each saw the same random numbers and the paired t and "
                   "Wilcoxon signed-rank tests on the per-replicate differences are the sharper ones ('-': not "
-                  "paired, or pooled over cells). No correction for multiple comparisons is applied."]
+                  "paired, or pooled over cells). The p values of those columns are each test's own; "
+                  "'Holm p' adjusts the sharper test of each row (named beside it) for all the rows of this "
+                  "table together (Holm's step-down method), so that rejecting every row with Holm p below "
+                  "0.05 keeps the chance of any false rejection in the table under 5 %."]
     if ctx.unmatched:
         parts += ["", "## Left out", "",
                   "These select no cell of this grid (a value mistyped in the experiment file, or the grid "

@@ -13,6 +13,8 @@
   of matched runs (two-sided), for cells whose runs share their random numbers replicate
   by replicate (``experiment.pair_over``): the tests above treat such runs as
   independent and so lose the power the common random numbers give.
+* :func:`holm`: Holm's step-down adjustment of a family of p values (Holm 1979), which
+  keeps the chance of any false rejection in the family at the nominal level.
 """
 
 from __future__ import annotations
@@ -142,3 +144,18 @@ def paired(a, b) -> Paired:
         else:
             t, tp = stats.ttest_rel(a[keep], b[keep])
     return Paired(n, float(d.mean()), float(t), float(tp), float(wp))
+
+
+def holm(pvalues) -> np.ndarray:
+    """Holm's step-down adjusted p values: with the m finite p values in increasing order
+    p_(1) <= ... <= p_(m), p~_(i) = max_{j <= i} min(1, (m - j + 1) p_(j)). Rejecting
+    every hypothesis with p~ <= alpha keeps the family-wise error rate at alpha whatever
+    the dependence between the tests. NaN (no test) stays NaN and is not counted in m."""
+    p = np.asarray(pvalues, np.float64)
+    out = np.full(p.shape, np.nan)
+    idx = np.flatnonzero(np.isfinite(p))
+    order = idx[np.argsort(p[idx], kind="stable")]
+    m = len(order)
+    scaled = np.minimum(1.0, (m - np.arange(m)) * p[order])
+    out[order] = np.maximum.accumulate(scaled)
+    return out
