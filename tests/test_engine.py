@@ -351,3 +351,28 @@ def test_cells_that_share_run_keys_are_also_tested_paired(tmp_path):
         # a table of one test: Holm leaves the sharper test's p as it is
         assert sig["test"] == ("paired t" if paired else "Welch")
         assert sig["holm_p"] == pytest.approx(sig["paired_t_p"] if paired else sig["welch_p"])
+
+
+def test_a_pooled_comparison_is_paired_over_its_matched_cells(tmp_path):
+    """Pooled over alpha, max_actions 20 against 30: with pair_over the two alpha cells of
+    each side match one to one and share run keys, so the paired tests run on the 2 x 8
+    per-replicate differences together; Holm adjusts the table's two rows."""
+    from scipy import stats as sps
+
+    raw = tiny(env__max_actions=[20, 30], learner__alpha=[0.1, 0.3], experiment__pair_over=["env.max_actions"],
+               trial__episodes=5)
+    raw["compare"] = [{"label": "20 vs 30", "a": {"env.max_actions": 20}, "b": {"env.max_actions": 30},
+                       "metrics": ["duration_s"], "window": window, "pool": True} for window in ("all", "last")]
+    run_experiment(load_spec(raw), RunOptions(out=tmp_path, progress=False))
+    sig = pd.read_csv(tmp_path / "significance.csv")
+    runs = pd.read_parquet(tmp_path / "runs.parquet")
+    assert list(sig["window"]) == ["all", "last"] and sig["paired_t_p"].nunique() == 2
+    for (_, row), episodes in zip(sig.iterrows(), (runs, runs[runs["episode"] >= runs["episode"].max() - 2])):
+        means = episodes.groupby(["env.max_actions", "learner.alpha", "replicate"])["duration_s"].mean()
+        a, b = (means.loc[m].sort_index().to_numpy() for m in (20, 30))
+        assert row["paired_n"] == 16 and row["test"] == "paired t" and np.ptp(a - b) > 0
+        assert row["paired_t_p"] == pytest.approx(sps.ttest_rel(a, b).pvalue)
+        assert row["welch_p"] == pytest.approx(sps.ttest_ind(a, b, equal_var=False).pvalue)
+    # Holm with two tests: the smaller p doubled, the larger no smaller than that
+    lo, hi = sorted(sig["paired_t_p"])
+    assert sorted(sig["holm_p"]) == pytest.approx([min(1, 2 * lo), max(min(1, 2 * lo), hi)])

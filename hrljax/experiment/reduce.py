@@ -16,7 +16,10 @@ folder:
    the two cells share their run keys (they differ only in ``experiment.pair_over``
    settings), run r of one and run r of the other saw the same random numbers, and the
    paired t and Wilcoxon signed-rank tests on the per-replicate differences are given
-   too (pooled comparisons are tested unpaired).
+   too. A pooled comparison (``pool = true``) is paired when its a and b cells match one
+   to one on the other grid columns and every matched pair shares its run keys: the
+   per-replicate differences of all the matched pairs are tested together. Every table
+   ends with a Holm-adjusted p over all its rows.
 
 Written to ``summary.csv`` (one row per cell) and ``summary.md`` (all three tables).
 """
@@ -253,23 +256,30 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
         cells_b = ctx.select(comp.b, "compare.b")
         chosen = set(comp.a) | set(comp.b)
         chosen |= {k[: -len(".name")] for k in chosen if k.endswith(".name")}  # "learner.name" is column "learner"
+        # every a cell with the b cells that agree with it on the settings the comparison
+        # leaves free (None: a setting a cell does not have)
+        matches = []
+        for ca in cells_a:
+            key = {k: v for k, v in ca["label"].items() if k not in chosen and v is not None}
+            matches += [(ca, cb, key) for cb in cells_b
+                        if not any(cb["label"].get(k) not in (v, None) for k, v in key.items())]
         if comp.pool:  # marginal comparison over the rest of the grid
             within = f"pooled over {len(cells_a)} and {len(cells_b)} cells"
+            # paired where the cells match one to one and each match shares its run keys
+            one_to_one = len(matches) == len(cells_a) == len(cells_b) == len(
+                {ca["index"] for ca, _, _ in matches}) == len({cb["index"] for _, cb, _ in matches})
             pairs = [([c["index"] for c in cells_a], [c["index"] for c in cells_b], _describe(comp.a),
-                      _describe(comp.b), within)]
+                      _describe(comp.b), within,
+                      [(ca["index"], cb["index"]) for ca, cb, _ in matches] if one_to_one else [])]
         else:
-            pairs = []
-            for ca in cells_a:
-                key = {k: v for k, v in ca["label"].items() if k not in chosen and v is not None}
-                for cb in cells_b:
-                    if any(cb["label"].get(k) not in (v, None) for k, v in key.items()):
-                        continue
-                    pairs.append(([ca["index"]], [cb["index"]], _describe(ca["label"]), _describe(cb["label"]),
-                                  _describe(key) if key else ""))
-        for ia, ib, name_a, name_b, within in pairs:
-            # one cell a side, with the same run keys (folders made before key_id was recorded: none)
-            key_ids = [ctx.cells[ids[0]].get("key_id") if len(ids) == 1 else None for ids in (ia, ib)]
-            matched = key_ids[0] is not None and key_ids[0] == key_ids[1]
+            pairs = [([ca["index"]], [cb["index"]], _describe(ca["label"]), _describe(cb["label"]),
+                      _describe(key) if key else "", [(ca["index"], cb["index"])]) for ca, cb, key in matches]
+        for ia, ib, name_a, name_b, within, cell_pairs in pairs:
+            # run r of cell a and run r of its matched cell b saw the same random numbers
+            # (folders made before key_id was recorded: never)
+            matched = bool(cell_pairs) and all(
+                ctx.cells[x].get("key_id") is not None and ctx.cells[x].get("key_id") == ctx.cells[y].get("key_id")
+                for x, y in cell_pairs)
             for stat in comp.stats:
                 col = stat_column(ctx, stat, comp.window)
                 a = prs.loc[prs["cell"].isin(ia) & ~prs["nonfinite"], col] if col in prs else []
@@ -280,8 +290,11 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                     # slowest of that cell
                     a, b = (_censored(prs, ids, col) for ids in (ia, ib))
                 ts = stats.two_sample(a, b)
-                pt = stats.paired(*_by_replicate(prs, ia[0], ib[0], col, censor=col == stat)) if (
-                    matched and col in prs) else stats.Paired(0, np.nan, np.nan, np.nan, np.nan)
+                if matched and col in prs:
+                    by_rep = [_by_replicate(prs, x, y, col, censor=col == stat) for x, y in cell_pairs]
+                    pt = stats.paired(np.concatenate([v[0] for v in by_rep]), np.concatenate([v[1] for v in by_rep]))
+                else:
+                    pt = stats.Paired(0, np.nan, np.nan, np.nan, np.nan)
                 better = ctx.better(stat)
                 improvement = (better or 1) * (ts.mean_a - ts.mean_b) / abs(ts.mean_b) * 100 if ts.mean_b else np.nan
                 pp = comp.paper.get(stat, {})
@@ -460,8 +473,9 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                   "subjects), so our p values are far smaller for the same effect size. Welch and Mann-Whitney "
                   "treat the runs of a and b as independent; where a and b share their run keys "
                   "(experiment.pair_over), run r of each saw the same random numbers and the paired t and "
-                  "Wilcoxon signed-rank tests on the per-replicate differences are the sharper ones ('-': not "
-                  "paired, or pooled over cells). The p values of those columns are each test's own; "
+                  "Wilcoxon signed-rank tests on the per-replicate differences are the sharper ones; a pooled "
+                  "row is paired when its cells match one to one, each pair sharing run keys ('-': not "
+                  "paired). The p values of those columns are each test's own; "
                   "'Holm p' adjusts the sharper test of each row (named beside it) for all the rows of this "
                   "table together (Holm's step-down method), so that rejecting every row with Holm p below "
                   "0.05 keeps the chance of any false rejection in the table under 5 %."]
