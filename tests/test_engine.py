@@ -351,6 +351,7 @@ def test_cells_that_share_run_keys_are_also_tested_paired(tmp_path):
         # a table of one test: Holm leaves the sharper test's p as it is
         assert sig["test"] == ("paired t" if paired else "Welch")
         assert sig["holm_p"] == pytest.approx(sig["paired_t_p"] if paired else sig["welch_p"])
+        assert "Holm p (of 1)" in (out / "summary.md").read_text()
 
 
 def test_a_pooled_comparison_is_paired_over_its_matched_cells(tmp_path):

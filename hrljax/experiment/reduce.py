@@ -464,7 +464,7 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                          f"{fmt(c['holm_p'])} ({c['test']})", fmt(c["paper_p"]), f"{c['n_a']} / {c['n_b']}"])
         parts.append(_md_table(["comparison", "metric", "ours a vs b", "paper a vs b", "ours improvement",
                                 "paper improvement", "Welch p", "Mann-Whitney p", "paired t / Wilcoxon p",
-                                f"Holm p (of {len(compares)})", "paper p", "runs"], rows))
+                                f"Holm p (of {int(compares['holm_p'].notna().sum())})", "paper p", "runs"], rows))
         parts += ["", "Improvement is signed so that positive means a is better than b (e.g. lower time, "
                   "higher reward, fewer episodes to a threshold); for a metric with no better direction "
                   "(e.g. the share of advised episodes) it is the plain change of a against b. Tests are two-sided, on per-run values "
