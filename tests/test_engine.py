@@ -357,23 +357,32 @@ def test_cells_that_share_run_keys_are_also_tested_paired(tmp_path):
 def test_a_pooled_comparison_is_paired_over_its_matched_cells(tmp_path):
     """Pooled over alpha, max_actions 20 against 30: with pair_over the two alpha cells of
     each side match one to one and share run keys, so the paired tests run on the 2 x 8
-    per-replicate differences together; Holm adjusts the table's two rows."""
+    per-replicate differences together. alpha 0.1 against max_actions 30 matches every
+    cell of a with every cell of b (both columns are chosen), not one to one: unpaired.
+    Holm adjusts the table's three rows, each by its sharper test."""
     from scipy import stats as sps
 
     raw = tiny(env__max_actions=[20, 30], learner__alpha=[0.1, 0.3], experiment__pair_over=["env.max_actions"],
                trial__episodes=5)
     raw["compare"] = [{"label": "20 vs 30", "a": {"env.max_actions": 20}, "b": {"env.max_actions": 30},
                        "metrics": ["duration_s"], "window": window, "pool": True} for window in ("all", "last")]
+    raw["compare"].append({"label": "many to many", "a": {"learner.alpha": 0.1}, "b": {"env.max_actions": 30},
+                           "metrics": ["duration_s"], "window": "all", "pool": True})
     run_experiment(load_spec(raw), RunOptions(out=tmp_path, progress=False))
     sig = pd.read_csv(tmp_path / "significance.csv")
     runs = pd.read_parquet(tmp_path / "runs.parquet")
-    assert list(sig["window"]) == ["all", "last"] and sig["paired_t_p"].nunique() == 2
-    for (_, row), episodes in zip(sig.iterrows(), (runs, runs[runs["episode"] >= runs["episode"].max() - 2])):
+    assert list(sig["window"]) == ["all", "last", "all"]
+    for (_, row), episodes in zip(sig.iloc[:2].iterrows(), (runs, runs[runs["episode"] >= runs["episode"].max() - 2])):
         means = episodes.groupby(["env.max_actions", "learner.alpha", "replicate"])["duration_s"].mean()
         a, b = (means.loc[m].sort_index().to_numpy() for m in (20, 30))
         assert row["paired_n"] == 16 and row["test"] == "paired t" and np.ptp(a - b) > 0
         assert row["paired_t_p"] == pytest.approx(sps.ttest_rel(a, b).pvalue)
         assert row["welch_p"] == pytest.approx(sps.ttest_ind(a, b, equal_var=False).pvalue)
-    # Holm with two tests: the smaller p doubled, the larger no smaller than that
-    lo, hi = sorted(sig["paired_t_p"])
-    assert sorted(sig["holm_p"]) == pytest.approx([min(1, 2 * lo), max(min(1, 2 * lo), hi)])
+    many = sig.iloc[2]
+    assert many["paired_n"] == 0 and many["test"] == "Welch" and (many["n_a"], many["n_b"]) == (16, 16)
+    # Holm with three tests, written out: 3 p_(1), then 2 p_(2), then p_(3), each no smaller
+    # than the one before
+    p = np.array([sig["paired_t_p"][0], sig["paired_t_p"][1], many["welch_p"]])
+    p1, p2, p3 = np.sort(p)
+    expect = np.maximum.accumulate([min(1, 3 * p1), min(1, 2 * p2), p3])
+    assert sig["holm_p"].to_numpy()[np.argsort(p, kind="stable")] == pytest.approx(expect)
