@@ -77,7 +77,7 @@ def test_holm_matches_the_step_down_procedure():
     assert np.isnan(adj[3])
     adj = np.delete(adj, 3)
     alphas = np.unique(np.concatenate([adj, adj * (1 - 1e-9), [0.01, 0.05, 0.2]]))
-    for alpha in alphas[alphas < 1]:  # an adjusted p is capped at 1, where the two part
+    for alpha in alphas[alphas < 1]:  # adjusted p values are capped at 1: at alpha = 1 the two differ
         np.testing.assert_array_equal(adj <= alpha, rejected(p, alpha), err_msg=f"alpha={alpha}")
     assert np.all(adj >= p) and np.all(adj <= 1.0)
     assert stats.holm([0.01, 0.04, 0.03]).tolist() == pytest.approx([0.03, 0.06, 0.06])
