@@ -140,12 +140,20 @@ def test_paired_values_are_matched_on_the_replicate():
                         "x": [1.0, 2.0, 3.0, 30.0, 10.0, 20.0], "t": [np.inf, 4.0, 2.0, 5.0, np.inf, 1.0],
                         "nonfinite": [False, False, False, False, False, True]})
     prs.attrs["episodes"] = {0: 6, 1: 6}
-    a, b = _by_replicate(prs, 0, 1, "x", censor=False)
+    a, b = _by_replicate(prs, [(0, 1)], "x", censor=False)
     np.testing.assert_array_equal(a, [1.0, 2.0, 3.0])
     np.testing.assert_array_equal(b, [10.0, np.nan, 30.0])  # cell 1's replicate 1 was left out
-    a, b = _by_replicate(prs, 0, 1, "t", censor=True)  # never: one episode past the end
+    a, b = _by_replicate(prs, [(0, 1)], "t", censor=True)  # never: one episode past the end
     np.testing.assert_array_equal(a, [7.0, 4.0, 2.0])
     np.testing.assert_array_equal(b, [7.0, np.nan, 5.0])
+    # several pairs (a pooled comparison): concatenated pair by pair; a replicate that
+    # cell 2 did not run leaves its pair out
+    two = pd.concat([prs, pd.DataFrame({"cell": [2, 2], "replicate": [0, 1], "x": [100.0, 200.0],
+                                        "t": [1.0, 1.0], "nonfinite": [False, False]})], ignore_index=True)
+    two.attrs["episodes"] = {0: 6, 1: 6, 2: 6}
+    a, b = _by_replicate(two, [(0, 1), (2, 0)], "x", censor=False)
+    np.testing.assert_array_equal(a, [1.0, 2.0, 3.0, 100.0, 200.0, np.nan])
+    np.testing.assert_array_equal(b, [10.0, np.nan, 30.0, 1.0, 2.0, 3.0])
 
 
 def test_paper_verdict_against_an_iqr_that_ends_at_never():

@@ -290,11 +290,8 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                     # slowest of that cell
                     a, b = (_censored(prs, ids, col) for ids in (ia, ib))
                 ts = stats.two_sample(a, b)
-                if matched and col in prs:
-                    by_rep = [_by_replicate(prs, x, y, col, censor=col == stat) for x, y in cell_pairs]
-                    pt = stats.paired(np.concatenate([v[0] for v in by_rep]), np.concatenate([v[1] for v in by_rep]))
-                else:
-                    pt = stats.Paired(0, np.nan, np.nan, np.nan, np.nan)
+                pt = stats.paired(*_by_replicate(prs, cell_pairs, col, censor=col == stat)) if (
+                    matched and col in prs) else stats.Paired(0, np.nan, np.nan, np.nan, np.nan)
                 better = ctx.better(stat)
                 improvement = (better or 1) * (ts.mean_a - ts.mean_b) / abs(ts.mean_b) * 100 if ts.mean_b else np.nan
                 pp = comp.paper.get(stat, {})
@@ -321,16 +318,17 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
     return table
 
 
-def _by_replicate(prs: pd.DataFrame, cell_a: int, cell_b: int, col: str, censor: bool):
-    """The values of ``col`` in two cells, matched on the replicate (the runs with the same
-    run key); a run that was left out (non-finite) leaves its pair out (NaN)."""
-    def values(cell):
-        rows = prs[prs["cell"] == cell]
-        x = _censored(prs, [cell], col, finite_only=False) if censor else rows[col].to_numpy(float)
-        return pd.Series(np.where(rows["nonfinite"], np.nan, x), index=rows["replicate"].to_numpy())
-
-    both = pd.concat([values(cell_a), values(cell_b)], axis=1, join="inner")
-    return both[0].to_numpy(float), both[1].to_numpy(float)
+def _by_replicate(prs: pd.DataFrame, cell_pairs: list[tuple[int, int]], col: str, censor: bool):
+    """The values of ``col`` in the two cells of each pair, matched on the replicate (the
+    runs with the same run key) and concatenated over the pairs; a run that was left out
+    (non-finite) or not run leaves its pair out (NaN). One cell x replicate table for all
+    the pairs: a pooled comparison of a sweep matches hundreds of them."""
+    cell, rep = prs["cell"].to_numpy(), prs["replicate"].to_numpy()
+    x = _censored(prs, np.unique(cell), col, finite_only=False) if censor else prs[col].to_numpy(float)
+    table = np.full((cell.max() + 1, rep.max() + 1), np.nan)
+    table[cell, rep] = np.where(prs["nonfinite"].to_numpy(), np.nan, x)
+    xs, ys = np.asarray(cell_pairs).T
+    return table[xs].ravel(), table[ys].ravel()
 
 
 def _censored(prs: pd.DataFrame, cells: list[int], col: str, finite_only: bool = True) -> np.ndarray:
