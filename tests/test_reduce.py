@@ -41,8 +41,7 @@ def test_censoring_uses_each_runs_own_cell_length():
     """Cell 0 ran 10 episodes and never got there; cell 1 ran 100 and got there at 50: the
     censored value of cell 0's runs is 11, whichever side of the comparison it is on."""
     prs = pd.DataFrame({"cell": [0, 0, 1, 1], "t": [np.inf, np.inf, 50.0, np.nan],
-                        "nonfinite": [False] * 4})
-    prs.attrs["episodes"] = {0: 10, 1: 100}
+                        "nonfinite": [False] * 4, "n_episodes": [10, 10, 100, 100]})
     np.testing.assert_array_equal(_censored(prs, [0], "t"), [11.0, 11.0])
     np.testing.assert_array_equal(_censored(prs, [1], "t"), [50.0, np.nan])
     np.testing.assert_array_equal(_censored(prs, [0, 1], "t"), [11.0, 11.0, 50.0, np.nan])
@@ -138,8 +137,7 @@ def test_paired_values_are_matched_on_the_replicate():
 
     prs = pd.DataFrame({"cell": [0, 0, 0, 1, 1, 1], "replicate": [0, 1, 2, 2, 0, 1],
                         "x": [1.0, 2.0, 3.0, 30.0, 10.0, 20.0], "t": [np.inf, 4.0, 2.0, 5.0, np.inf, 1.0],
-                        "nonfinite": [False, False, False, False, False, True]})
-    prs.attrs["episodes"] = {0: 6, 1: 6}
+                        "nonfinite": [False, False, False, False, False, True], "n_episodes": 6})
     a, b = _by_replicate(prs, [(0, 1)], "x", censor=False)
     np.testing.assert_array_equal(a, [1.0, 2.0, 3.0])
     np.testing.assert_array_equal(b, [10.0, np.nan, 30.0])  # cell 1's replicate 1 was left out
@@ -149,8 +147,8 @@ def test_paired_values_are_matched_on_the_replicate():
     # several pairs (a pooled comparison): concatenated pair by pair; a replicate that
     # cell 2 did not run leaves its pair out
     two = pd.concat([prs, pd.DataFrame({"cell": [2, 2], "replicate": [0, 1], "x": [100.0, 200.0],
-                                        "t": [1.0, 1.0], "nonfinite": [False, False]})], ignore_index=True)
-    two.attrs["episodes"] = {0: 6, 1: 6, 2: 6}
+                                        "t": [1.0, 1.0], "nonfinite": [False, False], "n_episodes": 6})],
+                    ignore_index=True)
     a, b = _by_replicate(two, [(0, 1), (2, 0)], "x", censor=False)
     np.testing.assert_array_equal(a, [1.0, 2.0, 3.0, 100.0, 200.0, np.nan])
     np.testing.assert_array_equal(b, [10.0, np.nan, 30.0, 1.0, 2.0, 3.0])

@@ -158,12 +158,10 @@ def per_run_stats(ctx: Context, runs: pd.DataFrame) -> pd.DataFrame:
     group_of = {c["index"]: c["group"] for c in ctx.cells}
     metrics_of = {g["index"]: set(g["metrics"]) for g in ctx.record["groups"]}
     rows = []
-    episodes: dict[int, int] = {}
     for cell_index, block in runs.groupby("cell", sort=True):
         metric_cols = [m for m in ctx.metric_info if m in runs.columns and m in metrics_of[group_of[cell_index]]]
         reps = block["replicate"].to_numpy()
         n_ep = int(block["episode"].max())
-        episodes[int(cell_index)] = n_ep
         run_reps = reps.reshape(-1, n_ep)[:, 0]
         n_runs = len(run_reps)
         last = min(ctx.table.last, n_ep)
@@ -188,12 +186,11 @@ def per_run_stats(ctx: Context, runs: pd.DataFrame) -> pd.DataFrame:
         for mat in mats.values():
             nonfinite |= ~np.isfinite(mat).all(axis=1)
         out["nonfinite"] = nonfinite
+        out["n_episodes"] = np.full(n_runs, n_ep)  # where "never" is censored (_censored)
         rows.append(pd.DataFrame(out))
     df = pd.concat(rows, ignore_index=True)
     labels = pd.DataFrame([{"cell": c["index"], **c["label"]} for c in ctx.cells])
-    out = df.merge(labels, on="cell", how="left") if len(labels.columns) > 1 else df
-    out.attrs["episodes"] = episodes
-    return out
+    return df.merge(labels, on="cell", how="left") if len(labels.columns) > 1 else df
 
 
 def stat_column(ctx: Context, stat: str, window: str) -> str:
@@ -335,7 +332,7 @@ def _censored(prs: pd.DataFrame, cells: list[int], col: str, finite_only: bool =
     """Episodes to a threshold of the finite runs of ``cells``, never (inf) replaced by one
     episode past the end of the run's own cell; runs that did not measure it (NaN) stay NaN."""
     rows = prs[prs["cell"].isin(cells) & ~prs["nonfinite"]] if finite_only else prs[prs["cell"].isin(cells)]
-    past_end = rows["cell"].map(prs.attrs.get("episodes", {})).to_numpy(float) + 1
+    past_end = rows["n_episodes"].to_numpy(float) + 1
     x = rows[col].to_numpy(float)
     return np.where(np.isposinf(x), past_end, x)
 
