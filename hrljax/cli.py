@@ -153,8 +153,9 @@ def cmd_run(args) -> int:
     if result.nonfinite_runs:
         print(f"warning: {result.nonfinite_runs} run(s) produced NaN/inf; see {result.out / 'problems.csv'}",
               file=sys.stderr)
-    print(f"results in {result.out}/ (runs.parquet, summary.csv, summary.md, curves.png, meta.json)",
-          file=sys.stderr)
+    figures = sorted(p.name for p in result.out.glob("*.png"))
+    print(f"results in {result.out}/ (runs.parquet, summary.md, summary.csv, meta.json; figures: "
+          f"{', '.join(figures) or 'none'})", file=sys.stderr)
     return 0
 
 
