@@ -146,3 +146,48 @@ def test_a_heatmap_axis_may_be_a_setting_every_cell_shares(tmp_path, monkeypatch
     assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o")]) == 0
     assert (tmp_path / "o" / "hm.png").stat().st_size > 5_000
     assert texts["hm.png"].count("paper 12.5") == 1 and len(texts["hm.png"]) == 3  # two cells' values and it
+
+
+def test_a_paper_number_for_several_cells_shows_each_cells_colour(tmp_path, monkeypatch):
+    """In curves.png a number whose ``where`` selects both cells is dashed in both cells'
+    colours (drawn over each other, only the last cell's colour showed, as if the number
+    were that cell's alone); a number about one cell is in that cell's colour; labels of
+    close numbers are pushed apart instead of overprinting."""
+    from matplotlib.colors import to_hex
+    from matplotlib.figure import Figure
+
+    seen = {}
+    save = Figure.savefig
+
+    def keep(fig, path, *a, **kw):
+        ax = fig.axes[0]
+        dashed = {}
+        for c in ax.collections:
+            if type(c).__name__ == "LineCollection":
+                offset = c.get_linestyle()[0][0]  # where the dash pattern starts
+                dashed.setdefault(round(float(c.get_segments()[0][0][1]), 3), []).append(
+                    (to_hex(c.get_colors()[0]), offset))
+        out = save(fig, path, *a, **kw)  # laid out: the labels' extents are final
+        seen[Path(path).name] = {
+            "labels": {t.get_text(): t.get_window_extent() for t in ax.texts},
+            "dashed": dashed,
+            "cells": {line.get_label(): to_hex(line.get_color()) for line in ax.get_lines()},
+        }
+        return out
+
+    monkeypatch.setattr(Figure, "savefig", keep)
+    f = tmp_path / "c.toml"
+    f.write_text('[experiment]\nreplicates = 2\n[env]\nname = "bag_shake"\nmax_actions = 10\n[learner]\n'
+                 'name = "q_lambda"\ngamma = [0.5, 0.9]\n[trial]\nname = "episodic"\nepisodes = 3\n'
+                 '[[paper]]\nclaim = "both"\nmetric = "reward"\nwindow = "all"\nvalue = 12.5\n'
+                 '[[paper]]\nclaim = "one"\nmetric = "reward"\nwindow = "all"\nvalue = 12.4\n'
+                 'where = { "learner.gamma" = 0.9 }\n')
+    assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o")]) == 0
+    got = seen["curves.png"]
+    colours = {("0.9" in label): colour for label, colour in got["cells"].items()}
+    both = got["dashed"][12.5]
+    assert sorted(c for c, _ in both) == sorted(colours.values()) and len(set(colours.values())) == 2
+    assert len({o for _, o in both}) == 2  # interleaved dashes: each colour shows along the line
+    assert [c for c, _ in got["dashed"][12.4]] == [colours[True]]
+    a, b = got["labels"]["paper 12.5 (all)"], got["labels"]["paper 12.4 (all)"]
+    assert a.y0 >= b.y1 - 0.5  # the higher number's label above the lower one's, not over it

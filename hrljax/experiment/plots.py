@@ -4,8 +4,8 @@
 95 % confidence band (mean +- 1.96 standard errors, clipped to the runs' range), one line
 per cell. A paper number that is a mean over a window of episodes (``[[paper]]`` with
 ``window = "all"`` or ``"last"``) is drawn as a dashed segment over that window at the
-paper's value, in the colour of the cell it refers to, so our curve and the paper's claim
-stand side by side.
+paper's value, in the colour of the cell it refers to (of each cell in turn, for a number
+about several), so our curve and the paper's claim stand side by side.
 Experiment-specific figures (e.g. the CQ paper's Figs. 2, 8, 9) live with their
 experiments and reuse :func:`episode_bands`.
 """
@@ -69,21 +69,43 @@ def draw_bands(ax, bands: pd.DataFrame, cells, colour: dict[int, str]) -> None:
 
 def draw_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: int, cells=None) -> None:
     """The paper's window means of ``metric`` as dashed segments over their windows (a
-    window of one episode, e.g. ``table.last = 1``, as a marker on it)."""
+    window of one episode, e.g. ``table.last = 1``, as a marker on it), in the colour of
+    the cell a number refers to. A number about several of the shown cells takes their
+    colours in turn along one dashed line (concentric markers), so that every cell it is
+    about shows in it; drawn over each other, only the last cell's colour would show."""
     shown = None if cells is None else {c["index"] for c in cells}
+    dash = 5.0
+    labels = []
     for claim in ctx.claims:
         if claim.stat != metric:
             continue
         x0 = 1 if claim.window == "all" else max(1, n_ep - ctx.table.last + 1)
         targets = [c for c in ctx.select(claim.where, "paper") if shown is None or c["index"] in shown]
-        for c in targets:
+        k = len(targets)
+        for i, c in enumerate(targets):
             if x0 < n_ep:
-                ax.hlines(claim.value, x0, n_ep, colors=colour[c["index"]], linestyles="--", lw=1.2)
+                ax.hlines(claim.value, x0, n_ep, colors=colour[c["index"]], lw=1.2,
+                          linestyles=[(i * dash, (dash, dash * max(1, k - 1)))])
             else:
-                ax.plot([n_ep], [claim.value], marker="D", ms=6, mfc="none", mec=colour[c["index"]], mew=1.5)
+                ax.plot([n_ep], [claim.value], marker="D", ms=6 + 3 * (k - 1 - i), mfc="none",
+                        mec=colour[c["index"]], mew=1.5)
         if targets:
-            ax.annotate(f"paper {claim.value:g} ({claim.window})", (n_ep, claim.value), fontsize=7,
-                        ha="right", va="bottom")
+            labels.append((claim.value, f"paper {claim.value:g} ({claim.window})"))
+    stack_labels(ax, labels, n_ep)
+
+
+def stack_labels(ax, labels: list[tuple[float, str]], x: float, size: float = 7.0) -> None:
+    """Each ``(value, text)`` written just above its line at ``x``, highest first, pushed
+    down under the one above wherever the two would overprint."""
+    lo, hi = ax.get_ylim()
+    points_per_unit = ax.bbox.height * 72.0 / ax.figure.dpi / max(hi - lo, 1e-12)
+    line_height = 1.3 * size
+    top = np.inf
+    for value, text in sorted(labels, reverse=True):
+        y = min(value * points_per_unit + 1.0, top - line_height)
+        top = y
+        ax.annotate(text, (x, value), xytext=(0, y - value * points_per_unit), textcoords="offset points",
+                    fontsize=size, ha="right", va="bottom")
 
 
 def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
