@@ -1,10 +1,17 @@
 """Runs behind the MJX bag-shaking report (not an experiment file: the engine's format is
-not final). Standalone: ``python benchmarks/bag_shake_mjx_runs.py calibration|q_lambda``.
+not final). Standalone: ``python benchmarks/bag_shake_mjx_runs.py calibration|substeps|q_lambda``.
 
 ``calibration`` repeats, on both backends, the two statistics the kinematic backend's
 time-scale constants were chosen by (kinematic module docstring): the share of random
 shaking episodes whose knot opens within 100 actions (asked: at most 15 %) and the share
 of sustained Y3/Y-3 shaking episodes that open (asked: at least 90 %).
+
+``substeps`` is the convergence study of the MJX step length: the same episodes (same
+keys, so the same random actions) at several ``mjx_substeps``, random and sustained Y
+shaking, each compared with the finest: the share of knots opened and of bags emptied
+(Wilson 95 % intervals), the mean time to empty with its 95 % interval, and, paired
+episode by episode, how often the outcome (emptied or not) differs from the finest and
+the mean difference in time to empty where both emptied.
 
 ``q_lambda`` runs Watkins' Q(lambda) with the paper's settings (50 episodes, epsilon 0.1
 then 5 greedy) through the episodic trial, vmapped over seeds and knot axis angles, on
@@ -14,7 +21,9 @@ both backends, and writes per-episode metrics to an ``.npz`` and a summary JSON.
 from __future__ import annotations
 
 import argparse
+import importlib.metadata
 import json
+import os
 import platform
 import time
 
@@ -69,11 +78,14 @@ def y_policy(key, st):
     return jnp.where(st.pos == Y3, YM3, Y3).astype(jnp.int32)
 
 
+POLICIES = {"random": random_policy, "y3_shaking": y_policy}
+
+
 def calibration(args):
     result = {}
     for backend in args.backends.split(","):
         env = KinematicBagShake.build({"backend": backend})
-        for name, policy in (("random", random_policy), ("y3_shaking", y_policy)):
+        for name, policy in POLICIES.items():
             (opened, success, t_empty), wall = scripted(env, policy, args.runs, args.seed, overrides(args))
             result[f"{backend}/{name}"] = {
                 "runs": args.runs, "opened": float(opened.mean()), "emptied": float(success.mean()),
@@ -81,6 +93,101 @@ def calibration(args):
             }
             print(backend, name, result[f"{backend}/{name}"], flush=True)
     return result
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a share ``k / n``."""
+    p, d = k / n, 1 + z * z / n
+    c, h = (p + z * z / (2 * n)) / d, z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return float(c - h), float(c + h)
+
+
+def substeps(args):
+    levels = sorted(int(n) for n in args.substeps.split(","))
+    finest = levels[-1]
+    policies = [(name, POLICIES[name]) for name in args.policies.split(",")]
+    raw, result = {}, {}
+    for n in levels:
+        env = KinematicBagShake.build({"backend": "mjx", "mjx_substeps": n})
+        for name, policy in policies:
+            raw[n, name], wall = scripted(env, policy, args.runs, args.seed, overrides(args))
+            print(f"mjx_substeps {n} {name}: {wall:.0f} s", flush=True)
+    for name, _ in policies:
+        _, ref_success, ref_t = raw[finest, name]
+        for n in levels:
+            opened, success, t = raw[n, name]
+            done = np.isfinite(t)
+            both = done & np.isfinite(ref_t)
+            dt = t[both] - ref_t[both]
+            row = {
+                "mjx_substeps": n, "runs": int(args.runs),
+                "opened": float(opened.mean()), "opened_ci95": wilson(int(opened.sum()), args.runs),
+                "emptied": float(success.mean()), "emptied_ci95": wilson(int(success.sum()), args.runs),
+                "time_to_empty_mean_s": float(t[done].mean()) if done.any() else None,
+                "time_to_empty_ci95_s": float(1.96 * t[done].std(ddof=1) / np.sqrt(done.sum())) if done.sum() > 1 else None,
+                f"outcome_differs_from_{finest}": float((success != ref_success).mean()),
+                f"time_to_empty_minus_{finest}_mean_s": float(dt.mean()) if dt.size else None,
+                f"time_to_empty_minus_{finest}_ci95_s": float(1.96 * dt.std(ddof=1) / np.sqrt(dt.size)) if dt.size > 1 else None,
+            }
+            result[f"{name}/mjx_substeps={n}"] = row
+            print(name, json.dumps(row), flush=True)
+    return result
+
+
+def plot_substeps(args):
+    """The ``substeps`` study as a figure: per policy, from the input whose finest level is
+    finest, the share of knots opened (Wilson 95 %), and, paired with the finest level, the
+    mean difference in time to empty (95 %) and the share of episodes whose outcome differs."""
+    from matplotlib.figure import Figure
+
+    best = {}  # policy -> (finest level, {level: row}) of the input with the finest level
+    for path in args.inputs.split(","):
+        with open(path) as f:
+            r = json.load(f)
+        by_policy = {}
+        for key, row in r.items():
+            if key != "meta":
+                by_policy.setdefault(key.split("/")[0], {})[row["mjx_substeps"]] = row
+        for policy, rows in by_policy.items():
+            if max(rows) > best.get(policy, (0, None))[0]:
+                best[policy] = (max(rows), rows)
+    fig = Figure(figsize=(12, 3.8), layout="constrained")
+    ax_open, ax_dt, ax_diff = fig.subplots(1, 3)
+    for policy, (finest, rows) in sorted(best.items()):
+        n = np.array(sorted(rows))
+        get = lambda k: np.array([rows[i][k] if rows[i][k] is not None else np.nan for i in n], float)
+        share, ci = get("opened"), np.array([rows[i]["opened_ci95"] for i in n])
+        line = ax_open.errorbar(n, share, yerr=[share - ci[:, 0], ci[:, 1] - share], marker="o", capsize=3,
+                                label=f"{policy} ({rows[n[0]]['runs']} episodes a level)")
+        dt, dci = get(f"time_to_empty_minus_{finest}_mean_s"), get(f"time_to_empty_minus_{finest}_ci95_s")
+        keep = (n < finest) & (n >= args.plot_from)
+        ax_dt.errorbar(n[keep], dt[keep], yerr=dci[keep], marker="o", capsize=3, color=line[0].get_color(),
+                       label=f"{policy}, against {finest}")
+        ax_diff.plot(n[keep], get(f"outcome_differs_from_{finest}")[keep], marker="o", color=line[0].get_color(),
+                     label=f"{policy}, against {finest}")
+    levels = sorted({n for _, rows in best.values() for n in rows})
+    for ax in (ax_open, ax_dt, ax_diff):
+        ax.set_xscale("log", base=2)
+        ax.set_xticks(levels, [str(n) for n in levels])
+        ax.minorticks_off()
+        ax.set_xlabel("physics steps per action (dotted: the default, 48)")
+        ax.axvline(48, color="grey", lw=0.8, ls=":")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    if any(n < args.plot_from for n in levels):
+        for ax in (ax_dt, ax_diff):
+            ax.set_title(f"paired, from {args.plot_from} steps (coarser: unstable, left)", fontsize=8)
+    ax_open.set_ylabel("share of knots opened in 100 actions")
+    ax_dt.axhline(0, color="black", lw=0.8)
+    ax_dt.set_ylabel("time to empty minus the finest level's (s)\npaired episodes emptied at both")
+    ax_diff.set_ylabel("share of episodes emptied at one\nlevel and not at the other")
+    with open(args.inputs.split(",")[0]) as f:
+        meta = json.load(f)["meta"]
+    fig.suptitle(f"MJX bag: convergence in the physics step length (same episodes, same random numbers); "
+                 f"{meta['device']}, jax {meta['jax']}, mujoco-mjx {meta.get('mujoco_mjx', '?')}", fontsize=9)
+    fig.savefig(args.out, dpi=120)
+    print("figure", args.out)
+    return None
 
 
 def q_lambda(args):
@@ -152,17 +259,27 @@ def overrides(args):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("what", choices=("calibration", "q_lambda"))
+    ap.add_argument("what", choices=("calibration", "substeps", "plot_substeps", "q_lambda"))
     ap.add_argument("--runs", type=int, default=64, help="episodes per policy (calibration)")
     ap.add_argument("--seeds", type=int, default=16, help="seeds per knot angle (q_lambda)")
+    ap.add_argument("--substeps", default="24,32,48,96,192", help="mjx_substeps levels (substeps)")
+    ap.add_argument("--policies", default="random,y3_shaking", help="scripted policies (substeps)")
+    ap.add_argument("--inputs", default="", help="comma-separated substeps JSON files (plot_substeps)")
+    ap.add_argument("--plot-from", type=int, default=32,
+                    help="coarsest level in the paired panels (plot_substeps; 24 is unstable: random moves open 94 %%)")
     ap.add_argument("--knot-axis-deg", default="0,90")
     ap.add_argument("--backends", default="kinematic,mjx")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--set", action="append", default=[], help="env setting override, name=value")
     ap.add_argument("--out", default="bag_shake_mjx_runs.json")
     args = ap.parse_args()
-    result = calibration(args) if args.what == "calibration" else q_lambda(args)
-    result["meta"] = {"jax": jax.__version__, "device": str(jax.devices()[0]), "platform": platform.platform(),
+    result = {"calibration": calibration, "substeps": substeps, "plot_substeps": plot_substeps,
+              "q_lambda": q_lambda}[args.what](args)
+    if result is None:
+        return
+    result["meta"] = {"jax": jax.__version__, "mujoco": importlib.metadata.version("mujoco"),
+                      "mujoco_mjx": importlib.metadata.version("mujoco-mjx"), "cpu_count": os.cpu_count(),
+                      "device": str(jax.devices()[0]), "platform": platform.platform(),
                       "args": vars(args)}
     with open(args.out, "w") as f:
         json.dump(result, f, indent=2)

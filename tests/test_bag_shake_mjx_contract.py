@@ -66,6 +66,41 @@ def test_mjx_settings_are_checked():
     assert not schema["servo_hz"].static and not schema["bag_mass_g"].static
 
 
+def test_the_servo_stability_bound_is_where_semi_implicit_euler_turns_unstable():
+    """Independently of the closed form: the spectral radius of one semi-implicit Euler
+    step (v first, then x) of the critically damped servo crosses 1 at SERVO_STABLE_WH."""
+    from hrljax.envs.bag_shake.mjx import SERVO_STABLE_WH
+
+    def radius(wh, w=2 * np.pi * 10.0):
+        h = wh / w
+        kp, kv = w * w, 2.0 * w  # per unit mass
+        # state (x, v): v' = v + h (-kp x - kv v); x' = x + h v'
+        step = np.array([[1.0 - h * h * kp, h * (1.0 - h * kv)], [-h * kp, 1.0 - h * kv]])
+        return np.max(np.abs(np.linalg.eigvals(step)))
+
+    assert radius(SERVO_STABLE_WH * 0.999) < 1.0 < radius(SERVO_STABLE_WH * 1.001)
+    assert radius(0.43) < 0.8  # the default's longest step (48 a move, 10 Hz): well inside
+
+
+def test_too_few_physics_steps_for_the_servo_is_a_named_error(capsys):
+    """Through the CLI: 25 steps a move at 10 Hz is refused with the allowed range, 26 is
+    accepted; a slower servo (5 Hz) allows 24; a grid cell with a faster servo is caught
+    even when the others are fine; the kinematic backend is not concerned."""
+    from hrljax.cli import main
+
+    def show(*sets):
+        code = main(["show", "q_lambda_bag_shake_mjx", *[a for s in sets for a in ("--set", s)]])
+        return code, capsys.readouterr().err
+
+    code, err = show("env.mjx_substeps=25")
+    assert code == 2 and "env.mjx_substeps = 25" in err and "mjx_substeps >= 26" in err and "Traceback" not in err
+    assert show("env.mjx_substeps=26")[0] == 0
+    assert show("env.mjx_substeps=24", "env.servo_hz=5")[0] == 0
+    code, err = show("env.servo_hz=[10,20]")  # 20 Hz at the default 48 steps: w h = 0.86
+    assert code == 2 and "servo_hz = 20" in err and "mjx_substeps >= 51" in err
+    assert main(["show", "q_lambda_bag_shake", "--set", "env.mjx_substeps=4"]) == 0
+
+
 def test_reference_refuses_another_object_count():
     p = {s.name: float(s.default) for s in KinematicBagShake.schema if s.kind == "float"}
     with pytest.raises(ValueError, match="five objects"):

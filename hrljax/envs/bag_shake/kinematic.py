@@ -149,7 +149,9 @@ def bag_shake_schema() -> Schema:
               doc="unit of t_j in Eq. 7 (minutes; see module doc)"),
         # -- settings of the MJX backend only (hrljax.envs.bag_shake.mjx) --
         Int("mjx_substeps", 48, lo=2, hi=4096, static=True, keyed=False, source="numerics",
-            doc="physics steps per action, of equal length (mjx backend): 3.3-6.9 ms at the defaults"),
+            doc="physics steps per action, of equal length (mjx backend): 3.3-6.9 ms at the defaults; "
+                "sustained shaking opens ~8 points more knots than the fine-step limit (192: within "
+                "1.2 %; 24 is unstable; see the mjx module docstring)"),
         Int("mjx_iterations", 1, lo=1, hi=100, static=True, keyed=False, source="numerics",
             doc="Newton solver iterations per physics step, warm-started (mjx backend); one is "
                 "exact while the objects are held (see the mjx module docstring)"),
@@ -259,6 +261,20 @@ class KinematicBagShake(Env):
         MetricSpec("moves_y", "sum", "moves along Y in the episode", "", 0),
         MetricSpec("moves_z", "sum", "moves along Z in the episode", "", 0),
     )
+
+    @classmethod
+    def resolve_static(cls, static, dynamic_values):
+        """On the MJX backend, refuse physics steps too long for the gripper servo
+        (:func:`hrljax.envs.bag_shake.mjx.check_step_stability`), cell by cell."""
+        if static.get("backend", "kinematic") == "mjx":
+            from hrljax.envs.bag_shake.mjx import check_step_stability
+
+            names = ("spacing_mm", "speed_mm_s", "accel_m_s2", "dwell_s", "servo_hz")
+            n_cells = max((len(v) for v in dynamic_values.values()), default=1)
+            cells = [{k: float(dynamic_values[k][i]) if k in dynamic_values else float(static[k]) for k in names}
+                     for i in range(n_cells)]
+            check_step_stability(int(static["mjx_substeps"]), cells)
+        return static
 
     @classmethod
     def build(cls, static):

@@ -68,7 +68,15 @@ Numerics. Each action is ``mjx_substeps`` physics steps of equal length (``lax.s
 kinematic backend's ``substeps`` is not used here),
 ``h = move duration / mjx_substeps`` (3.3 to 6.9 ms at the defaults: a 30 mm move lasts
 0.16 s, a 180 mm one 0.33 s), written on the model's ``opt.timestep`` inside the traced
-step; semi-implicit Euler (joint damping is explicit: ``eulerdamp`` is off, the swing
+step. The default is not converged for sustained shaking (``benchmarks/bag_shake_mjx_runs.py
+substeps``, 256 paired episodes a level, in ``docs/benchmarks.md``): random shaking gives
+the same outcomes at 48, 96 and 192 steps, but sustained Y shaking opens 92 / 89 / 86 / 85 %
+of knots at 48 / 96 / 192 / 384 steps, and empties a bag 0.42 s sooner at 48 than at 384
+in paired episodes, a bias that shrinks roughly in proportion to ``h``; 24 steps is
+unstable (random moves open 94 %): the gripper's servo, integrated explicitly, needs
+``2 pi servo_hz h < 2 (sqrt 2 - 1)`` on the longest move, and an experiment asking for
+fewer steps is refused (:func:`check_step_stability`). Set ``mjx_substeps`` to 192 for
+outcomes within 1.2 % of 384's; semi-implicit Euler (joint damping is explicit: ``eulerdamp`` is off, the swing
 damping is far inside its stability bound), Newton solver with ``mjx_iterations`` and
 ``mjx_ls_iterations`` (the model has 20 DOFs and at most 20 constraint rows, 35 with
 table friction; the solver is warm-started from the previous step's acceleration, which
@@ -140,12 +148,15 @@ Readings of the papers, and what the simulation says about them:
   gripper.
 * The time-scale constants ``slip_mobility``, ``relax_time_s`` and ``swing_damping`` are
   the kinematic backend's, calibrated on its closed-form swing; they are not retuned
-  here. Under MJX physics the same knot is harder to open (the nonlinear swing's
-  vertical load varies with its sideways pull): with 64 episodes each, random shaking
-  opens 8 % of knots (kinematic 17 %) and sustained Y3/Y-3 shaking 61 % (kinematic
-  100 %); ``slip_mobility`` 100 gives 22 % and 98 %, so the kinematic criteria (at most
-  15 %, at least 90 %) are not met together by ``slip_mobility`` alone
-  (``benchmarks/bag_shake_mjx_runs.py calibration``).
+  here. Under MJX physics the same knot is harder to open by random moves (the
+  nonlinear swing's vertical load varies with its sideways pull): over 256 episodes each
+  (2026-12-17, the current defaults), random shaking opens 2.7 % of knots (kinematic
+  17 %) and sustained Y3/Y-3 shaking 92.2 % (kinematic 100 %), which meets the kinematic
+  criteria (at most 15 %, at least 90 %) at the default step; in the fine-step limit
+  (below) sustained shaking opens about 84 %, and then they are not met.
+  ``slip_mobility`` 100 instead of 60 gives 50 % and 100 %
+  (``benchmarks/bag_shake_mjx_runs.py calibration``). (The first MJX model, with
+  two Newton iterations and table friction, gave 8 % and 61 % over 64 episodes.)
 
 Pictures of the scene and of a trajectory: :mod:`hrljax.envs.bag_shake.render`.
 
@@ -192,6 +203,39 @@ XML_PATH = Path(__file__).with_name("bag_shake.xml")
 OBJECT_RING_M = 0.012  # objects sit on the knot: one at its centre, the others on this ring
 OBJECT_RADIUS_M = 0.006
 GRIPPER_MASS_KG = 1.0
+
+
+# Semi-implicit Euler on the critically damped servo x'' = -w^2 x - 2 w x' (kp = M w^2,
+# kv = 2 M w, both explicit: MuJoCo's Euler integrator without eulerdamp) multiplies
+# (v, x) by a matrix of trace 2 - 2 w h - (w h)^2 and determinant 1 - 2 w h per step; by
+# Jury's criterion it is stable iff (w h)^2 + 4 w h - 4 < 0, i.e. w h < 2 (sqrt 2 - 1).
+SERVO_STABLE_WH = 2.0 * (np.sqrt(2.0) - 1.0)
+
+
+def check_step_stability(substeps: int, cells: list[dict]) -> None:
+    """Refuse ``mjx_substeps`` too few for the gripper servo to be integrated stably in any
+    cell (``cells``: each cell's ``spacing_mm``, ``speed_mm_s``, ``accel_m_s2``,
+    ``dwell_s`` and ``servo_hz``): the longest legal move's physics step ``h`` must keep
+    ``2 pi servo_hz h`` below :data:`SERVO_STABLE_WH`. (At 24 steps and the defaults it is
+    0.86: random moves then open 94 % of knots, against 2.7 % at 48;
+    ``benchmarks/bag_shake_mjx_runs.py substeps``.)"""
+    from hrljax.core.errors import SpecError
+
+    unit = grid.UNIT_POS
+    reach = max(float(np.linalg.norm(unit[b] - unit[a])) for a, b in zip(*np.nonzero(grid.LEGAL)))
+    for c in cells:
+        delta = np.array([reach * c["spacing_mm"] * 1e-3, 0.0, 0.0], np.float32)
+        durations, _ = move_phases(delta, c["speed_mm_s"] * 1e-3, c["accel_m_s2"], c["dwell_s"])
+        longest = float(np.sum(durations))
+        w = 2.0 * np.pi * c["servo_hz"]
+        if w * longest / substeps >= SERVO_STABLE_WH:
+            need = int(np.floor(w * longest / SERVO_STABLE_WH)) + 1
+            raise SpecError(
+                f"env.mjx_substeps = {substeps} is too few for this cell (servo_hz = {c['servo_hz']:g}): the "
+                f"longest move ({reach * c['spacing_mm']:.0f} mm) lasts {longest:.3f} s, a physics step "
+                f"{1e3 * longest / substeps:.1f} ms, and the gripper's servo is integrated stably only "
+                f"below {1e3 * SERVO_STABLE_WH / w:.1f} ms (2 pi servo_hz h < 2 (sqrt 2 - 1)); allowed: "
+                f"mjx_substeps >= {need} (the default is 48)")
 
 
 def object_offsets(n: int) -> np.ndarray:
