@@ -70,14 +70,15 @@ kinematic backend's ``substeps`` is not used here),
 0.16 s, a 180 mm one 0.33 s), written on the model's ``opt.timestep`` inside the traced
 step. The default is not converged for sustained shaking (``benchmarks/bag_shake_mjx_runs.py
 substeps``, 256 paired episodes a level, in ``docs/benchmarks.md``): random shaking gives
-the same outcomes at 48, 96 and 192 steps, but sustained Y shaking opens 92 / 89 / 86 / 85 %
+the same outcomes at 48, 96 and 192 steps (in 255 of 256 episodes), but sustained Y shaking opens 92 / 89 / 86 / 85 %
 of knots at 48 / 96 / 192 / 384 steps, and empties a bag 0.42 s sooner at 48 than at 384
 in paired episodes, a bias that shrinks roughly in proportion to ``h``; 24 steps is
 unstable (random moves open 94 %): the gripper's servo, integrated explicitly, needs
 ``2 pi servo_hz h < 2 (sqrt 2 - 1)`` on the longest move, and an experiment asking for
 fewer steps is refused (:func:`check_step_stability`). Set ``mjx_substeps`` to 192 for
-outcomes within 1.2 % of 384's; semi-implicit Euler (joint damping is explicit: ``eulerdamp`` is off, the swing
-damping is far inside its stability bound), Newton solver with ``mjx_iterations`` and
+outcomes within 1.2 % of 384's. Integration: semi-implicit Euler (joint damping is
+explicit: ``eulerdamp`` is off, the swing damping is far inside its stability bound);
+Newton solver with ``mjx_iterations`` and
 ``mjx_ls_iterations`` (the model has 20 DOFs and at most 20 constraint rows, 35 with
 table friction; the solver is warm-started from the previous step's acceleration, which
 is part of the state, ``mjx_warmstart``). One Newton iteration with one line-search step
