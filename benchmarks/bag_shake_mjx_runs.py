@@ -184,7 +184,8 @@ def plot_substeps(args):
     with open(args.inputs.split(",")[0]) as f:
         meta = json.load(f)["meta"]
     fig.suptitle(f"MJX bag: convergence in the physics step length (same episodes, same random numbers); "
-                 f"{meta['device']}, jax {meta['jax']}, mujoco-mjx {meta.get('mujoco_mjx', '?')}", fontsize=9)
+                 f"{meta['device']} ({meta.get('cpu_count', '?')} cores), jax {meta['jax']}, "
+                 f"mujoco-mjx {meta.get('mujoco_mjx', '?')}", fontsize=9)
     fig.savefig(args.out, dpi=120)
     print("figure", args.out)
     return None

@@ -270,10 +270,11 @@ class KinematicBagShake(Env):
             from hrljax.envs.bag_shake.mjx import check_step_stability
 
             names = ("spacing_mm", "speed_mm_s", "accel_m_s2", "dwell_s", "servo_hz")
-            n_cells = max((len(v) for v in dynamic_values.values()), default=1)
-            cells = [{k: float(dynamic_values[k][i]) if k in dynamic_values else float(static[k]) for k in names}
-                     for i in range(n_cells)]
-            check_step_stability(int(static["mjx_substeps"]), cells)
+            n = max((len(dynamic_values[k]) for k in names if k in dynamic_values), default=1)
+            columns = [dynamic_values.get(k, [cls.schema[k].default] * n) for k in names]
+            distinct = sorted({tuple(map(float, row)) for row in zip(*columns)})  # usually one
+            substeps = static.get("mjx_substeps", cls.schema["mjx_substeps"].default)
+            check_step_stability(int(substeps), [dict(zip(names, row)) for row in distinct])
         return static
 
     @classmethod

@@ -195,6 +195,7 @@ from jax import lax
 with contextlib.redirect_stdout(io.StringIO()):
     from mujoco import mjx
 
+from hrljax.core.errors import SpecError
 from hrljax.core.numerics import fsum, norm3
 from hrljax.envs.bag_shake import grid, knot
 from hrljax.envs.bag_shake.kinematic import EpisodeNoise, KinematicBagShake, deliver_reward, move_phases
@@ -220,8 +221,6 @@ def check_step_stability(substeps: int, cells: list[dict]) -> None:
     ``2 pi servo_hz h`` below :data:`SERVO_STABLE_WH`. (At 24 steps and the defaults it is
     0.86: random moves then open 94 % of knots, against 2.7 % at 48;
     ``benchmarks/bag_shake_mjx_runs.py substeps``.)"""
-    from hrljax.core.errors import SpecError
-
     unit = grid.UNIT_POS
     reach = max(float(np.linalg.norm(unit[b] - unit[a])) for a, b in zip(*np.nonzero(grid.LEGAL)))
     for c in cells:
