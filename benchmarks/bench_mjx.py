@@ -217,10 +217,12 @@ def main():
             cpu = bench_cpu(env, n, args.actions, args.cpu_threads, args.cpu_max_bags)
         row = {"bags": n, "mjx": mj, "cpu_mujoco": cpu, "speedup_physics": mj["physics_steps_per_s"] / cpu["physics_steps_per_s"]}
         rows.append(row)
+        baseline = ("CPU MuJoCo not run (--no-cpu)" if args.no_cpu else
+                    f"CPU MuJoCo ({cpu['threads']} threads, {cpu['bags_measured']} bags) "
+                    f"{cpu['physics_steps_per_s']:12.0f}/s  x{row['speedup_physics']:.2f}")
         print(f"N={n:>6}  MJX compile {mj['compile_s']:6.1f} s  run {mj['run_s']:8.3f} s  "
-              f"physics {mj['physics_steps_per_s']:12.0f}/s  agent {mj['agent_steps_per_s']:10.0f}/s  |  "
-              f"CPU MuJoCo ({cpu['threads']} threads, {cpu['bags_measured']} bags) {cpu['physics_steps_per_s']:12.0f}/s  "
-              f"x{row['speedup_physics']:.2f}", flush=True)
+              f"physics {mj['physics_steps_per_s']:12.0f}/s  agent {mj['agent_steps_per_s']:10.0f}/s  |  {baseline}",
+              flush=True)
         with open(args.out, "w") as f:  # after every size: a run cut short keeps what it measured
             json.dump({"meta": meta, "rows": rows}, f, indent=2)
     print("\n{:>7} {:>10} {:>10} {:>14} {:>12} {:>14} {:>8}".format(
