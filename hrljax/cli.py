@@ -5,6 +5,7 @@
     hrljax run q_lambda_bag_shake                run it (CPU: minutes), print the table
     hrljax run q_lambda_bag_shake --seeds 4096 --set learner.alpha=[0.02,0.05,0.1] --out results/qlam
     hrljax table results/qlam                    the table again, from disk
+    hrljax table results/qlam --last 50          ... its 'last' columns over the last 50 episodes
     hrljax bench q_lambda_bag_shake --runs 1,1000,10000
 
 Bad input (an unknown setting, a value out of range, a bad flag) prints one message
@@ -51,6 +52,9 @@ def _parser() -> argparse.ArgumentParser:
 
     t = sub.add_parser("table", help="print (and rewrite) the tables of a results folder")
     t.add_argument("results", type=Path, help="a results folder written by 'hrljax run'")
+    t.add_argument("--last", type=int, default=None, metavar="N",
+                   help="read the 'last' columns (and paper numbers over them) over each run's last N "
+                        "episodes or blocks instead of the experiment's table.last")
 
     b = sub.add_parser("bench", help="agent-steps per second against a plain NumPy loop")
     b.add_argument("experiment", help="experiment name or .toml path (its first program is timed)")
@@ -162,7 +166,7 @@ def cmd_run(args) -> int:
 def cmd_table(args) -> int:
     from hrljax.experiment.reduce import write_summary
 
-    print(write_summary(args.results))
+    print(write_summary(args.results, last=args.last))
     return 0
 
 

@@ -123,6 +123,35 @@ def test_table_of_a_missing_folder(tmp_path, capsys):
     assert "not an hrljax results folder" in capsys.readouterr().err
 
 
+def test_table_rereads_the_last_columns_over_another_window(tmp_path, capsys):
+    """``hrljax table DIR --last N``: the 'last' columns become the mean of each run's last N
+    stored rows (here blocks of 2 episodes), the caption names the unit, spec.json keeps the
+    experiment's window, and N outside 1..rows is refused with the number of rows."""
+    import json
+
+    import pandas as pd
+
+    from hrljax.experiment.runner import RunOptions, run_experiment
+    from hrljax.experiment.spec import load_spec
+    from tests.helpers import read_runs, tiny
+
+    out = tmp_path / "res"
+    run_experiment(load_spec(tiny(trial__block=2)), RunOptions(out=out, progress=False))  # 3 rows a run
+    spec_before = (out / "spec.json").read_text()
+    assert main(["table", str(out), "--last", "2"]) == 0
+    assert "'last 2' is the mean over each run's last 2 blocks of 2 episodes" in capsys.readouterr().out
+    runs = read_runs(out)
+    want = runs[runs["episode"] >= 2].groupby("replicate")["duration_s"].mean().mean()
+    got = pd.read_csv(out / "summary.csv").loc[0, "duration_s:last:mean"]
+    assert got == pytest.approx(want, rel=1e-6)
+    assert (out / "spec.json").read_text() == spec_before
+    assert json.loads(spec_before)["reporting"]["table"]["last"] == 3
+    for bad in ("0", "4"):
+        assert main(["table", str(out), "--last", bad]) == 2
+        err = capsys.readouterr().err
+        assert f"--last {bad}: must be between 1 and 3, the 3 blocks of 2 episodes" in err and "Traceback" not in err
+
+
 def test_a_heatmap_axis_may_be_a_setting_every_cell_shares(tmp_path, monkeypatch):
     """x = learner.alpha with alpha fixed: an axis of one value (it failed after running
     before); the paper's number stands in the square of the cell it is about."""

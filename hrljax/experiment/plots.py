@@ -218,13 +218,6 @@ def heatmap(ctx, prs: pd.DataFrame, fig_spec, column: str) -> None:
     fig.savefig(ctx.out / f"{fig_spec.name}.png", dpi=120)
 
 
-def row_label(ctx) -> str:
-    """What a row of runs.parquet is on an x axis: an episode, or a block of them
-    (``trial.block``, read from the first cell: a grid that varies it mixes both)."""
-    block = int(ctx.cells[0]["settings"].get("trial.block", 1) or 1) if ctx.cells else 1
-    return "episode" if block == 1 else f"block of {block} episodes"
-
-
 def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
     metrics = [m for m in ctx.table_metrics() if m in runs.columns]
     if not metrics:
@@ -240,7 +233,7 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
         draw_claims(ax, ctx, m, colour, int(runs["episode"].max()))
         unit = ctx.metric_info.get(m, {}).get("unit")
         ax.set_title(m + (f" ({unit})" if unit else ""), fontsize=10)
-        ax.set_xlabel(row_label(ctx))
+        ax.set_xlabel(ctx.row_label())
         ax.grid(alpha=0.3)
     for ax in list(axes.flat)[len(metrics):]:
         ax.axis("off")

@@ -74,6 +74,15 @@ class Context:
     def metric_info(self) -> dict[str, dict[str, Any]]:
         return {m["name"]: m for m in self.record["metrics"]}
 
+    def row_label(self, n: int | None = None) -> str:
+        """What a row of runs.parquet is: an episode, or a block of them (``trial.block``, read
+        from the first cell: a grid that varies it mixes both); with ``n``, "n episodes" or
+        "n blocks of B episodes"."""
+        block = int(self.cells[0]["settings"].get("trial.block", 1) or 1) if self.cells else 1
+        unit = "episode" if block == 1 else "block"
+        rest = "" if block == 1 else f" of {block} episodes"
+        return f"{unit}{rest}" if n is None else f"{n:,} {unit}{'s' if n != 1 else ''}{rest}"
+
     def table_metrics(self) -> list[str]:
         return self.table.metrics or list(self.metric_info)
 
@@ -395,7 +404,7 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
     parts.append(f"{len(ctx.cells)} cell{'s' if len(ctx.cells) != 1 else ''} x {rec['replicates']} replicates, experiment seed {rec['seed']}. "
                  f"Means over runs with 95 % CIs (percentile bootstrap; normal-theory for cells of more than "
                  f"{stats.BOOTSTRAP_MAX_N:,} runs); 'last {last}' is the mean over each run's "
-                 f"last {last} episodes; episodes-to-threshold columns are median [IQR] (share of runs reaching it).")
+                 f"last {ctx.row_label(last)}; episodes-to-threshold columns are median [IQR] (share of runs reaching it).")
     if rec.get("interpretation"):
         parts += ["", "Readings chosen where the paper is ambiguous: " + rec["interpretation"].strip()]
     parts += ["", "## Convergence table", ""]
@@ -481,11 +490,20 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
     return "\n".join(parts) + "\n"
 
 
-def write_summary(out: Path) -> str:
-    """Recompute every table of a results folder from disk; returns the markdown."""
+def write_summary(out: Path, last: int | None = None) -> str:
+    """Recompute every table of a results folder from disk; returns the markdown.
+
+    ``last`` replaces the experiment's ``table.last`` (the window of the 'last' columns and
+    of the paper numbers read over it) for this rewrite; spec.json keeps the experiment's."""
     ctx = Context.load(out)
     cell_ids = {c["cell_id"]: c["index"] for c in ctx.cells}
     runs = load_runs(ctx.out, cell_ids, ctx.record["replicates"])
+    if last is not None:
+        rows = int(runs["episode"].max()) if len(runs) else 0
+        if not 1 <= last <= rows:
+            raise SpecError(f"--last {last}: must be between 1 and {rows}, the {ctx.row_label(rows)} "
+                            f"each run of {out} has")
+        ctx.table.last = last
     prs = per_run_stats(ctx, runs)
     cells = cell_table(ctx, prs)
     claims = claim_table(ctx, prs)
