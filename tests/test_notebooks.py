@@ -76,7 +76,7 @@ def test_dqn_table_notebook(tmp_path):
              "learner.hidden=16"]
     tiny_run("dqn_table_exploration", tmp_path / "dqn", *small)
     nb = execute("dqn_table.ipynb", {"HRLJAX_DQN_RESULTS": str(tmp_path / "dqn")})
-    assert images(nb) >= 2
+    assert images(nb) >= 3  # the images, the curves, the 'one test' scatter
 
 
 @pytest.mark.slow
