@@ -77,7 +77,7 @@ def mjx_program(env, n, actions):
             return (st, ret + r), None
 
         (st, ret), _ = jax.lax.scan(body, (st, jnp.float32(0.0)), jnp.arange(actions))
-        return ret + st.slip_mm  # something of every bag's physics, so nothing is pruned
+        return ret + st.slip_mm + st.time_s  # something of every bag's physics, so nothing is pruned
 
     return jax.jit(lambda keys: jnp.sum(jax.vmap(episode)(keys)))
 
@@ -114,12 +114,12 @@ def bench_mjx(env, n, actions, repeats, physics_only=False):
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        jax.block_until_ready(compiled(keys))
+        total = jax.block_until_ready(compiled(keys))
         times.append(time.perf_counter() - t0)
     run_s = min(times)
     substeps = int(env.static["mjx_substeps"])
     return {
-        "compile_s": compile_s, "run_s": run_s, "run_s_all": times,
+        "compile_s": compile_s, "run_s": run_s, "run_s_all": times, "finite": bool(np.isfinite(total)),
         "physics_steps_per_s": n * actions * substeps / run_s, "agent_steps_per_s": n * actions / run_s,
     }
 
@@ -208,8 +208,14 @@ def main():
         meta["mujoco_mjx"] = version("mujoco-mjx")
     except Exception:  # the module ships inside mujoco on some installs
         meta["mujoco_mjx"] = None
+    try:
+        meta["warp"] = version("warp-lang") if env.impl == "warp" else None
+    except Exception:
+        meta["warp"] = None
     rows = []
     for n in runs:
+        if env.impl == "warp" and "mjx_warp_bags" not in env_settings:  # Warp's contact pool, sized to the batch
+            env = KinematicBagShake.build({"backend": "mjx", **env_settings, "mjx_warp_bags": n})
         mj = bench_mjx(env, n, args.actions, args.repeats, args.physics_only)
         if args.no_cpu:
             cpu = {"threads": 0, "bags_measured": 0, "physics_steps_per_s": float("nan")}

@@ -20,6 +20,11 @@
 #            episodes, so rerunning the phase on the same warm machine continues a cut-off
 #            call) (REPRODUCE.md section 5)
 #   phase 9: DQN Table 1 (six programs of 30 runs); a rerun continues what a cut-off call left
+#   phase 10: MuJoCo Warp (env.mjx_impl = warp): the benchmark beside CPU MuJoCo, then CQ vs Q on
+#            MJX at 1000 replicates, one program (issue 4's two targets on the other implementation).
+#            warp-lang is over the 64 MiB a call carries: benchmarks/warp_pieces.sh cuts it into
+#            .warp1/, .warp2/, ..., carried one per call on the same warm machine (they stay there),
+#            the last with this phase
 # 2026-12-14 on one H100, with the MJX numerics of that morning (two Newton iterations,
 # table friction): the benchmark 74 s, CQ vs Q on MJX as two programs
 # (cq_lambda_vs_q_lambda --set env.backend=mjx) 383 s, phase 2 190 s, phase 3 85 s.
@@ -74,6 +79,13 @@ case "$phase" in
    # in the time left: the kernels of one physics step as this GPU's compiler emits them
    left=$((590 - SECONDS)); [ "$left" -gt 20 ] && XLA_FLAGS= run "$left" python3 benchmarks/mjx_kernels.py \
      --bags 2000 --out "$OUT/mjx_kernels.json" ;;
+10) python3 -c "import lzma, sys, tarfile; tarfile.open(fileobj=lzma.open(sys.stdin.buffer), mode='r|').extractall('/tmp/site')" \
+     < <(cat .warp[0-9]/part-*) || { echo "warp-lang pieces missing or cut: $(ls -d .warp* 2>&1)"; exit 1; }
+   python3 -c "import warp; print('warp-lang', warp.__version__)" >> "$OUT/device.txt" 2>&1
+   run 240 python3 benchmarks/bench_mjx.py --runs 1,1000,2000,10000,32000 --repeats 1 --set mjx_impl=warp \
+     --out "$OUT/bench_mjx_warp.json"
+   run $((585 - SECONDS)) python3 -m hrljax.cli run cq_lambda_vs_q_lambda_mjx --quiet --set env.mjx_impl=warp \
+     --out gpu_results/cq_lambda_vs_q_lambda_mjx_warp ;;
 esac
 } > "$log" 2>&1
 tar czf "$OUT/gpu_results_$phase.tgz" --exclude='runs.parquet' --exclude='done.parquet' --exclude='partial' gpu_results

@@ -134,6 +134,9 @@ class Env(Component, abc.ABC):
     # None, or a method ``probes(key, params) -> (obs[P, ...], best_action[P])``: observations
     # on which a learned policy is tested (the episodic trial's ``precision`` and ``optimal``)
     probes: ClassVar = None
+    # None, or the most runs one compiled program may carry (an env whose physics keeps one
+    # pool for the whole batch, as MuJoCo Warp's contacts); the engine cuts its chunks to it
+    max_runs_per_program: int | None = None
 
     @property
     @abc.abstractmethod

@@ -32,3 +32,18 @@ def enable_compilation_cache() -> Path | None:
         jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
         _done = True
     return path
+
+
+def configure_warp() -> None:
+    """Quiet NVIDIA Warp (MuJoCo Warp, ``env.mjx_impl = "warp"``) and keep its compiled kernels
+    beside JAX's programs (``$HRLJAX_CACHE_DIR/warp``), before Warp first initialises."""
+    import warp as wp
+
+    if hasattr(wp, "LOG_WARNING"):  # Warp >= 1.20 has log levels, before it a quiet flag
+        wp.config.log_level = wp.LOG_WARNING
+    else:
+        wp.config.quiet = True
+    if not os.environ.get("HRLJAX_NO_CACHE"):
+        path = cache_dir().parent / "warp"
+        path.mkdir(parents=True, exist_ok=True)
+        wp.config.kernel_cache_dir = str(path)

@@ -350,6 +350,16 @@ def load_done(out: Path) -> pd.DataFrame:
     return pd.concat([pq.read_table(p).to_pandas() for p in parts], ignore_index=True)
 
 
+def _installed(dist: str) -> str | None:
+    """The installed version of ``dist`` (the physics: MuJoCo, MJX, NVIDIA Warp), or None."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(dist)
+    except PackageNotFoundError:
+        return None
+
+
 def environment_record() -> dict[str, Any]:
     """Versions and device of this process, for meta.json (and the benchmark record)."""
     import jax
@@ -374,6 +384,7 @@ def environment_record() -> dict[str, Any]:
         "jax": jax.__version__,
         "jaxlib": jaxlib.__version__,
         "numpy": np.__version__,
+        **{name.replace("-", "_"): _installed(name) for name in ("mujoco", "mujoco-mjx", "warp-lang")},
         "python": platform.python_version(),
         "backend": jax.default_backend(),
         "devices": [f"{d.platform}:{d.device_kind}" for d in devs],

@@ -210,20 +210,26 @@ def round_up(n: int, k: int) -> int:
 
 
 def wanted_chunk(total: int, n_dev: int, chunk_size: int | None, platform: str = "cpu",
-                 min_chunk_cpu: int | None = None) -> int:
+                 min_chunk_cpu: int | None = None, max_chunk: int | None = None) -> int:
     """Runs per call before the memory check: ``--chunk-size``, else about a
     ``TARGET_CHUNKS``-th of the group, but at least ``MIN_RUNS_PER_DEVICE`` per device
     (on a CPU, at least the experiment's ``min_chunk_cpu`` instead, where it sets one: an
     experiment of few long runs, whose runs would otherwise all share one call, so that
-    its progress shows and an interruption loses little)."""
+    its progress shows and an interruption loses little); never more than the env's
+    ``max_chunk`` (:attr:`Env.max_runs_per_program`)."""
     if chunk_size is not None:
         if chunk_size < 1:
             raise SpecError(f"--chunk-size {chunk_size}: must be >= 1")
+        if max_chunk is not None and chunk_size > max_chunk:
+            raise SpecError(f"--chunk-size {chunk_size}: this experiment's env steps at most {max_chunk} runs "
+                            f"in one program (an env setting sets it); allowed: 1 to {max_chunk}")
         return round_up(min(chunk_size, total), n_dev)  # never more than the runs there are
     floor = MIN_RUNS_PER_DEVICE["cpu" if platform == "cpu" else "accelerator"]
     if platform == "cpu" and min_chunk_cpu is not None:
         floor = min_chunk_cpu
     size = max(math.ceil(total / TARGET_CHUNKS), min(total, floor * n_dev))
+    if max_chunk is not None:
+        size = min(size, max_chunk)
     return round_up(min(size, total), n_dev)
 
 
@@ -262,8 +268,8 @@ class Inputs:
                 self.reps[start:start + n].astype(np.int64))
 
 
-def plan_chunk(program: Program, inputs: Inputs, opts: RunOptions, log,
-               min_chunk_cpu: int | None = None, size: int | None = None) -> tuple[int, int | None, float]:
+def plan_chunk(program: Program, inputs: Inputs, opts: RunOptions, log, min_chunk_cpu: int | None = None,
+               size: int | None = None, max_chunk: int | None = None) -> tuple[int, int | None, float]:
     """Compile at the wanted chunk size (``size``: this one, that of a chunk in progress)
     and shrink it until it fits the memory budget."""
     n_dev = program.n_dev
@@ -271,7 +277,7 @@ def plan_chunk(program: Program, inputs: Inputs, opts: RunOptions, log,
     fixed = opts.chunk_size is not None or size is not None
     if size is None:
         size = wanted_chunk(len(inputs), n_dev, opts.chunk_size, program.mesh.devices.flat[0].platform,
-                            min_chunk_cpu)
+                            min_chunk_cpu, max_chunk)
     t0 = time.perf_counter()
     for _ in range(6):
         compiled = program.compile(inputs.chunk(0, size))
@@ -406,7 +412,8 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
             inputs = Inputs(grid, group, todo)
             bar.status(f"compiling program {group.index + 1}/{len(grid.groups)} ({group.describe()})")
             size, nbytes, compile_s = plan_chunk(program, inputs, opts, progress.log, spec.min_chunk_cpu,
-                                                 size=resumed.size if resumed is not None else None)
+                                                 size=resumed.size if resumed is not None else None,
+                                                 max_chunk=comps["env"].max_runs_per_program)
             timing = GroupTiming(group.index, group.describe(), len(inputs), size,
                                  math.ceil(len(inputs) / size), compile_s, 0.0, nbytes)
             bar.status(f"running program {group.index + 1}/{len(grid.groups)}: {size} runs per chunk")

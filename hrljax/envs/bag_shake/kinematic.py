@@ -166,6 +166,14 @@ def bag_shake_schema() -> Schema:
         Int("mjx_unroll", 1, lo=1, hi=4096, static=True, keyed=False, source="numerics",
             doc="physics steps per iteration of the compiled substep loop (mjx backend; lax.scan's "
                 "unroll): the same arithmetic, fewer loop iterations on a GPU, longer compiles"),
+        Choice("mjx_impl", "jax", ("jax", "warp"), static=True, keyed=False, source="numerics",
+               doc="MJX's implementation of MuJoCo (mjx backend): 'jax' (XLA, any device) or 'warp' (MuJoCo "
+                   "Warp's kernels through XLA's FFI; needs the warp-lang package, pip install 'hrljax[warp]'; "
+                   "one device; matches MuJoCo's C engine to float32 rounding where 'jax' differs by ~2 % in the "
+                   "knot's slip, see the mjx module docstring)"),
+        Int("mjx_warp_bags", 4096, lo=1, hi=1 << 22, static=True, keyed=False, source="numerics",
+            doc="with mjx_impl = 'warp': the most bags one compiled program steps at once (MuJoCo Warp keeps one "
+                "contact pool of n_objects x this for all of them); the engine cuts its chunks to it"),
         Choice("mjx_table_contact", "frictionless", ("frictionless", "friction"), static=True, keyed=False,
                source="numerics", doc="contact of the objects with the table (mjx backend): frictionless "
                "(condim 1; the scale reads only the vertical force) or with MuJoCo's default friction (condim 3)"),

@@ -161,6 +161,23 @@ Readings of the papers, and what the simulation says about them:
 
 Pictures of the scene and of a trajectory: :mod:`hrljax.envs.bag_shake.render`.
 
+Two implementations of MJX (``mjx_impl``). ``"jax"``, the default, is MuJoCo re-written in
+JAX and compiled by XLA with the rest of the program, on any device. ``"warp"`` is MuJoCo
+Warp (NVIDIA Warp kernels, a port of the C engine, called through XLA's FFI; ``pip install
+'hrljax[warp]'``), built for GPUs and for the latency regime, where the JAX implementation
+pays a launch for each of its ~250 kernels per physics step (``docs/benchmarks.md``). The
+env is the same code on both: the env params are written on the ``mjx.Model`` and the knot
+reads ``qacc`` and ``qfrc_constraint``. Warp matches MuJoCo's C engine (below) to float32
+rounding, where the JAX implementation differs by up to 2 % in slip, and on every discrete
+event (``tests/test_bag_shake_mjx_warp.py``). Warp runs in its deterministic mode (contact
+order, constraint rows, reductions), so a run is bit for bit the same in another place of
+a batch. It keeps one contact pool for all the bags a program steps (``vmap`` does not batch
+it), sized ``n_objects x mjx_warp_bags``: the engine cuts its chunks to
+``mjx_warp_bags``, and a program that overflows the pool (a script vmapping more bags)
+returns NaN time for every bag, not bags whose objects fall through the table. One device
+per process. On a CPU its kernels run about 18x slower than the JAX implementation (16
+bags, 2026-12-18); its GPU timing is owed.
+
 Cross-checks and their limits. :mod:`hrljax.reference.bag_shake_mujoco` re-does this step
 with MuJoCo's C engine in float64 and NumPy bookkeeping; the two agree on every discrete
 event and to a few per cent in slip. They cannot agree to float precision: MuJoCo 4's C
@@ -176,6 +193,7 @@ the chunk size.
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import io
 from pathlib import Path
 
@@ -191,7 +209,7 @@ from flax import struct
 from jax import lax
 
 # mujoco.mjx prints "Failed to import warp" on every import where its optional Warp backend
-# is not installed; we use impl="jax", so that line is noise in every run's output
+# is not installed; only mjx_impl = "warp" needs it (warp_physics says so), so that line is noise
 with contextlib.redirect_stdout(io.StringIO()):
     from mujoco import mjx
 
@@ -294,6 +312,41 @@ def load_mj_model(n_objects: int = 5, iterations: int = 1, ls_iterations: int = 
     return spec.compile()
 
 
+def warp_physics(physics: mujoco.MjModel, n_objects: int, bags: int):
+    """``(mjx.Model, mjx.Data)`` of MuJoCo Warp (``mjx_impl = "warp"``) for ``physics``.
+
+    Warp keeps one contact pool for every bag a program steps (``vmap`` does not batch
+    it): ``naconmax`` = ``n_objects`` x ``bags``, one contact per object/table pair. A
+    bag has at most ``n_objects`` x 3 ``connect`` rows and ``n_objects`` x 4 contact
+    rows (pyramidal friction, condim 3), which bounds ``njmax``.
+    """
+    if importlib.util.find_spec("warp") is None:
+        raise SpecError("env.mjx_impl = 'warp' needs NVIDIA Warp, which is not installed: "
+                        "pip install 'hrljax[warp]' (or warp-lang), or leave env.mjx_impl at 'jax'")
+    if jax.device_count() > 1:
+        raise SpecError(f"env.mjx_impl = 'warp' runs on one device, and this process has {jax.device_count()}: "
+                        "make one visible (CUDA_VISIBLE_DEVICES=0) or leave env.mjx_impl at 'jax'")
+    from hrljax.experiment.cache import configure_warp  # here: the engine imports the envs
+
+    configure_warp()
+    try:
+        from mujoco.mjx.third_party import mujoco_warp as mjw
+    except ImportError as err:
+        raise SpecError(f"env.mjx_impl = 'warp' needs mujoco-mjx >= 4.1 (pip install 'hrljax[warp]'): {err}") from None
+
+    mx = mjx.put_model(physics, impl="warp")
+    # bitwise repeatable (contact order, constraint rows, reductions); no warning that the
+    # one Newton iteration and line-search step are all there are (they are the defaults
+    # on purpose, see the module docstring); pool overflows are still reported
+    quiet = ~(mjw.OverflowType.ITERATIONS | mjw.OverflowType.LS_ITERATIONS)
+    opt = mx.opt._impl.replace(deterministic=int(mjw.DeterminismType.ALL),
+                               warn_overflow=int(mx.opt._impl.warn_overflow) & int(quiet))
+    mx = mx.replace(opt=mx.opt.replace(_impl=opt))
+    # one slot more than the bags can fill: a full pool means a contact was dropped
+    data0 = mjx.make_data(physics, impl="warp", naconmax=n_objects * bags + 1, njmax=7 * n_objects)
+    return mx, data0
+
+
 @struct.dataclass
 class MjxBagState:
     pos: jax.Array  # int32 gripper state index (the observation)
@@ -392,8 +445,14 @@ class MjxBagShake(KinematicBagShake):
         self.bag_geom, self.knot_geom = gid("bag_film"), gid("knot")
         self.hold_eq = np.array([mujoco.mj_name2id(mm, mujoco.mjtObj.mjOBJ_EQUALITY, f"hold{k}") for k in range(n)])
         self.offsets = object_offsets(n).astype(np.float32)
-        self.mx = mjx.put_model(load_mj_model(*solver, physics_only=True), impl="jax")
-        self.data0 = mjx.make_data(self.mx, impl="jax")
+        self.impl = self.static["mjx_impl"]
+        physics = load_mj_model(*solver, physics_only=True)
+        if self.impl == "warp":
+            self.mx, self.data0 = warp_physics(physics, n, int(self.static["mjx_warp_bags"]))
+            self.max_runs_per_program = int(self.static["mjx_warp_bags"])
+        else:
+            self.mx = mjx.put_model(physics, impl="jax")
+            self.data0 = mjx.make_data(self.mx, impl="jax")
 
     # -- the model for one set of env params ------------------------------------------
     def model_fields(self, p):
@@ -587,6 +646,8 @@ class MjxBagShake(KinematicBagShake):
             d = d.replace(ctrl=ctrl, eq_active=held)
             d = mjx.step(mx, d)  # d.qacc, d.qfrc_constraint: this step's (start-of-step) values
             t1 = t + h
+            if self.impl == "warp":  # a contact pool too small for the batch drops contacts: no result
+                t1 = jnp.where(d._impl.nacon[0] >= d._impl.naconmax, jnp.nan, t1)
 
             # the knot, from the simulated accelerations of the held objects (Eqs. 13-17)
             acc = d.qacc[obj_dof]  # f32[n, 3]
