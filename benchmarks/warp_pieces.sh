@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Cuts the installed warp-lang (NVIDIA Warp, for env.mjx_impl = warp) into pieces that the
 # device tool can carry: .warp1/, .warp2/, ... (git-ignored), each at most PIECE_MB (default
-# 60; the first call also carries .whl/, so give it FIRST_MB, default 28). Phase 10 of
+# 54; the first call also carries .whl/, so give it FIRST_MB, default 22: a call carries at most 64 MiB,
+# the working tree (~8 MB) included). Phase 10 of
 # benchmarks/gpu_session_3.sh puts them together again (xz, read by Python's lzma: the GPU
 # machine has Python, not necessarily xz or zstd). Run from the repository root:
 #   bash benchmarks/warp_pieces.sh .venv/lib/python3.11/site-packages
@@ -9,7 +10,7 @@
 # with a short command, ..., and the last piece with `bash benchmarks/gpu_session_3.sh 10`.
 set -eu
 site=${1:?site-packages folder holding warp/}
-first_mb=${FIRST_MB:-28}; piece_mb=${PIECE_MB:-60}
+first_mb=${FIRST_MB:-22}; piece_mb=${PIECE_MB:-54}
 version=$(ls -d "$site"/warp_lang-*.dist-info | sed 's/.*warp_lang-\(.*\)\.dist-info/\1/')
 rm -rf .warp[0-9] /tmp/warp_pieces && mkdir -p /tmp/warp_pieces
 # the tests, examples and caches are not needed to run kernels
