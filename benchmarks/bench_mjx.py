@@ -37,6 +37,7 @@ from mujoco import rollout
 from hrljax.core.errors import SpecError
 from hrljax.envs.bag_shake import grid
 from hrljax.envs.bag_shake.kinematic import KinematicBagShake
+from hrljax.experiment.results import installed_version
 from hrljax.experiment.spec import parse_value
 
 LONG_MOVE_S = 0.33  # a 180 mm move at the defaults: the physics step of both baselines
@@ -202,16 +203,8 @@ def main():
         "xla_flags": os.environ.get("XLA_FLAGS", ""),
         "actions": args.actions, "platform": platform.platform(),
     }
-    try:
-        from importlib.metadata import version
-
-        meta["mujoco_mjx"] = version("mujoco-mjx")
-    except Exception:  # the module ships inside mujoco on some installs
-        meta["mujoco_mjx"] = None
-    try:
-        meta["warp"] = version("warp-lang") if env.impl == "warp" else None
-    except Exception:
-        meta["warp"] = None
+    meta["mujoco_mjx"] = installed_version("mujoco-mjx")  # None where it ships inside mujoco
+    meta["warp"] = installed_version("warp-lang") if env.impl == "warp" else None
     rows = []
     for n in runs:
         if env.impl == "warp" and "mjx_warp_bags" not in env_settings:  # Warp's contact pool, sized to the batch

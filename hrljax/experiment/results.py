@@ -350,7 +350,7 @@ def load_done(out: Path) -> pd.DataFrame:
     return pd.concat([pq.read_table(p).to_pandas() for p in parts], ignore_index=True)
 
 
-def _installed(dist: str) -> str | None:
+def installed_version(dist: str) -> str | None:
     """The installed version of ``dist`` (the physics: MuJoCo, MJX, NVIDIA Warp), or None."""
     from importlib.metadata import PackageNotFoundError, version
 
@@ -384,7 +384,7 @@ def environment_record() -> dict[str, Any]:
         "jax": jax.__version__,
         "jaxlib": jaxlib.__version__,
         "numpy": np.__version__,
-        **{name.replace("-", "_"): _installed(name) for name in ("mujoco", "mujoco-mjx", "warp-lang")},
+        **{name.replace("-", "_"): installed_version(name) for name in ("mujoco", "mujoco-mjx", "warp-lang")},
         "python": platform.python_version(),
         "backend": jax.default_backend(),
         "devices": [f"{d.platform}:{d.device_kind}" for d in devs],
