@@ -12,6 +12,7 @@ import os
 from pathlib import Path
 
 _done = False
+_warp_done = False
 
 
 def cache_dir() -> Path:
@@ -36,7 +37,18 @@ def enable_compilation_cache() -> Path | None:
 
 def configure_warp() -> None:
     """Quiet NVIDIA Warp (MuJoCo Warp, ``env.mjx_impl = "warp"``) and keep its compiled kernels
-    beside JAX's programs (``$HRLJAX_CACHE_DIR/warp``), before Warp first initialises."""
+    beside JAX's programs (``$HRLJAX_CACHE_DIR/warp``), before Warp first initialises.
+
+    Once per process (every MJX env built on Warp calls it): Warp resolves the folder when
+    it initialises, to a subfolder named after its version, and setting it again afterwards
+    sent the kernels built from then on to the unversioned folder (where Warp warns of
+    "artifacts from a previous Warp version"). Where a kernel was kept then depended on
+    what the process had built before its second env, and a process building them in
+    another order compiled them again (about 90 s on two CPU cores)."""
+    global _warp_done
+    if _warp_done:
+        return
+    _warp_done = True
     import warp as wp
 
     if hasattr(wp, "LOG_WARNING"):  # Warp >= 1.20 has log levels, before it a quiet flag
