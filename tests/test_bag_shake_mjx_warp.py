@@ -9,6 +9,10 @@ chunks. Skipped only where the ``warp-lang`` package is missing (``pip install -
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -78,7 +82,7 @@ def test_a_contact_pool_too_small_gives_no_result_not_wrong_physics():
     every bag of that program reads NaN (the engine flags such runs); the same three bags
     with room for three land and are all registered."""
     p = dict(PARAMS, knot_preload_n=0.0, relax_time_s=1e4, slip_mobility=1e4, dwell_s=0.25)
-    thresholds = jnp.asarray([0.2, 0.5, 0.9, 1.4, 2.2], jnp.float32)
+    thresholds = jnp.asarray([0.05, 0.1, 0.15, 0.2, 0.25], jnp.float32)  # all five leave at once
     mus = jnp.asarray([0.30, 0.31, 0.32], jnp.float32)  # below Eq. 6's 0.53: the hanging bags open
     out = {}
     for bags in (2, 3):
@@ -86,7 +90,7 @@ def test_a_contact_pool_too_small_gives_no_result_not_wrong_physics():
         assert env.max_runs_per_program == bags
         _, state = jax.vmap(env.reset_with)(EpisodeNoise(mus, jnp.full(3, 5.0), jnp.tile(thresholds, (3, 1))))
         act = act_fn(env)
-        for _ in range(12):  # 3 s at the centre: open, leave, land, registered
+        for _ in range(4):  # 1 s at the centre: open, leave, land (0.5 s), registered
             state, _ = act(state, jnp.full(3, grid.CENTRE, jnp.int32), p)
         out[bags] = np.asarray(state.time_s), np.asarray(state.reg_s)
     assert np.all(np.isnan(out[2][0]))
@@ -158,3 +162,43 @@ def test_reset_and_step_have_the_jax_implementations_shapes():
         shapes[name] = jax.eval_shape(one, key)
     assert jax.tree.structure(shapes["jax"]) == jax.tree.structure(shapes["warp"])
     assert jax.tree.leaves(shapes["jax"]) == jax.tree.leaves(shapes["warp"])
+
+
+KERNEL = """
+import warp as wp
+from hrljax.experiment.cache import configure_warp
+
+configure_warp()
+wp.init()
+configure_warp()  # a second env built in the same process
+
+
+@wp.kernel
+def twice(a: wp.array(dtype=float)):
+    i = wp.tid()
+    a[i] = 2.0 * a[i]
+
+
+a = wp.ones(3, dtype=float)
+wp.launch(twice, dim=3, inputs=[a])
+print(a.numpy().tolist())
+print(wp.config.version)
+"""
+
+
+def test_warp_keeps_its_kernels_in_its_versioned_cache_folder(tmp_path):
+    """Every kernel of a process lands in ``$HRLJAX_CACHE_DIR/warp/<warp version>``, also
+    those built after a second env is configured (``cache.configure_warp``), so that the
+    next process finds them whatever order it builds them in."""
+    script = tmp_path / "kernel.py"
+    script.write_text(KERNEL)
+    env = {k: v for k, v in os.environ.items() if k != "HRLJAX_NO_CACHE"}
+    env["HRLJAX_CACHE_DIR"] = str(tmp_path / "cache")
+    out = subprocess.run([sys.executable, str(script)], env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    values, version = out.stdout.split()[-4:-1], out.stdout.split()[-1]
+    assert " ".join(values) == "[2.0, 2.0, 2.0]"
+    base = tmp_path / "cache" / "warp"
+    assert sorted(p.name for p in base.iterdir()) == [version]
+    assert any(p.name.startswith("wp_") for p in (base / version).iterdir())
+    assert "previous Warp version" not in out.stderr
