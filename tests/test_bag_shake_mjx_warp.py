@@ -149,6 +149,26 @@ def test_the_engine_cuts_its_chunks_to_the_contact_pool():
     assert KinematicBagShake.build({"backend": "mjx"}).max_runs_per_program is None  # the JAX implementation: any
 
 
+def test_a_chunk_in_progress_larger_than_the_pool_is_not_continued(tmp_path):
+    """``env.mjx_warp_bags`` changes no result (not in the run keys), so a rerun with a
+    smaller pool finds the runs of a larger chunk in progress; continuing that chunk would
+    overflow the pool, so it is started again in chunks that fit."""
+    from types import SimpleNamespace
+
+    from hrljax.experiment.runner import resumable_partial
+
+    path = tmp_path / "partial.npz"
+    path.write_bytes(b"")
+    group = SimpleNamespace(index=0, cells=[SimpleNamespace(cell_id=7)])
+    chunk = SimpleNamespace(cell_ids=[7] * 8, replicates=list(range(8)), size=8, path=path)
+    store = SimpleNamespace(partials=lambda index: [chunk])
+    todo, logged = [(0, r) for r in range(16)], []
+    assert resumable_partial(store, group, todo, 1, logged.append, max_chunk=8)[0] is chunk
+    assert path.exists() and not logged
+    assert resumable_partial(store, group, todo, 1, logged.append, max_chunk=4) is None
+    assert not path.exists() and "does not continue" in logged[0]
+
+
 def test_reset_and_step_have_the_jax_implementations_shapes():
     """Same contract: the state pytree and the step outputs of the two implementations
     have the same structure, shapes and dtypes (a learner cannot tell them apart)."""

@@ -316,16 +316,19 @@ def checkpoint_segments(group: Group, every: int | None):
     return pieces if pieces[2] < trial.static["episodes"] else None  # one piece: nothing to save early
 
 
-def resumable_partial(store: ResultStore, group: Group, todo: list[tuple[int, int]], n_dev: int, log):
+def resumable_partial(store: ResultStore, group: Group, todo: list[tuple[int, int]], n_dev: int, log,
+                      max_chunk: int | None = None):
     """The group's chunk in progress that this run can continue (all its runs still to do,
-    its size a multiple of the devices) and its runs as ``(row in group.cells, replicate)``;
-    or None. Chunks in progress that cannot be continued are deleted."""
+    its size a multiple of the devices and at most the env's ``max_chunk``, which a setting
+    that changes no result may have lowered since) and its runs as ``(row in group.cells,
+    replicate)``; or None. Chunks in progress that cannot be continued are deleted."""
     row_of = {cell.cell_id: row for row, cell in enumerate(group.cells)}
     wanted = set(todo)
     found = None
     for partial in store.partials(group.index):
         runs = [(row_of.get(int(c)), int(r)) for c, r in zip(partial.cell_ids, partial.replicates)]
-        if found is None and all(r in wanted for r in runs) and partial.size % n_dev == 0:
+        fits = partial.size % n_dev == 0 and (max_chunk is None or partial.size <= max_chunk)
+        if found is None and all(r in wanted for r in runs) and fits:
             found = partial, runs
         else:
             log(f"  {partial.path.name}: a chunk in progress that this run does not continue; deleted")
@@ -404,7 +407,9 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
             if pieces:
                 progress.log(f"  program {group.index + 1}: runs in progress saved every {pieces[2]} episodes")
             program = Program(None if pieces else group.trial(), mesh, pieces)
-            resumed = resumable_partial(store, group, todo, mesh.devices.size, progress.log) if pieces else None
+            max_chunk = comps["env"].max_runs_per_program
+            resumed = (resumable_partial(store, group, todo, mesh.devices.size, progress.log, max_chunk)
+                       if pieces else None)
             if resumed is not None:  # its runs first, in its order: they are the first chunk
                 resumed, first = resumed
                 taken = set(first)
@@ -413,7 +418,7 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
             bar.status(f"compiling program {group.index + 1}/{len(grid.groups)} ({group.describe()})")
             size, nbytes, compile_s = plan_chunk(program, inputs, opts, progress.log, spec.min_chunk_cpu,
                                                  size=resumed.size if resumed is not None else None,
-                                                 max_chunk=comps["env"].max_runs_per_program)
+                                                 max_chunk=max_chunk)
             timing = GroupTiming(group.index, group.describe(), len(inputs), size,
                                  math.ceil(len(inputs) / size), compile_s, 0.0, nbytes)
             bar.status(f"running program {group.index + 1}/{len(grid.groups)}: {size} runs per chunk")
