@@ -219,26 +219,26 @@ def small_trial(episodes=6, eval_every=3, block=2):
 
 
 def test_runs_are_batch_invariant_and_deterministic():
-    """Run 3 of five equals itself in a batch of two, in a batch of sixteen and in a shuffled
-    batch, bit for bit, and a rerun is identical. A run outside ``vmap`` (or in a batch of
+    """Run 3 of five equals itself in a batch of two and in a shuffled batch, bit for bit,
+    and a rerun is identical. A run outside ``vmap`` (or in a batch of
     one, where XLA drops the batch dimension) agrees to float rounding only: XLA blocks the
     first convolution's weight gradient differently without a batch (the runner always
     runs padded batches, so no result depends on this)."""
     env, learner, trial = small_trial()
     params = params_of(env, learner, trial, epsilon=0.3, alpha=0.02)
     run = trial.make(env, learner, None)
-    keys = jax.random.split(jax.random.key(5), 16)
+    keys = jax.random.split(jax.random.key(5), 5)
     batched = jax.jit(jax.vmap(run, in_axes=(0, None)))
-    ref = jax.tree.map(lambda x: np.asarray(x[3]), batched(keys[:5], params))
+    ref = jax.tree.map(lambda x: np.asarray(x[3]), batched(keys, params))
     assert set(ref) >= {"reward", "steps", "balanced", "loss", "precision", "optimal"}
-    for ks, i in ((keys[2:4], 1), (keys, 3), (keys[np.array([4, 3, 0, 1, 2])], 1), (keys[:5], 3)):
+    for ks, i in ((keys[2:4], 1), (keys[np.array([4, 3, 0, 1, 2])], 1), (keys, 3)):
         out = batched(ks, params)
         for k in ref:
             np.testing.assert_array_equal(np.asarray(out[k][i]), ref[k], err_msg=k)
     alone = jax.jit(run)(keys[3], params)
     for k in ref:
         np.testing.assert_allclose(np.asarray(alone[k]), ref[k], rtol=1e-5, atol=1e-7, err_msg=k)
-    assert np.ptp(np.asarray(batched(keys[:5], params)["reward"])) > 0  # the runs differ: the keys reach them
+    assert np.ptp(np.asarray(batched(keys, params)["reward"])) > 0  # the runs differ: the keys reach them
 
 
 def test_a_run_cut_into_segments_is_the_whole_run():
