@@ -220,3 +220,31 @@ def test_a_paper_number_for_several_cells_shows_each_cells_colour(tmp_path, monk
     assert [c for c, _ in got["dashed"][12.4]] == [colours[True]]
     a, b = got["labels"]["paper 12.5 (all)"], got["labels"]["paper 12.4 (all)"]
     assert a.y0 >= b.y1 - 0.5  # the higher number's label above the lower one's, not over it
+
+
+def test_figures_made_with_changed_settings_name_them(tmp_path, monkeypatch):
+    """A figure drawn from a run with ``--set`` says so in its title (a PNG passed around
+    without its spec.json, e.g. fig8 made on MuJoCo Warp, still names the setting); one from
+    the experiment file as it is adds nothing."""
+    from matplotlib.figure import Figure
+
+    titles = {}
+    save = Figure.savefig
+
+    def keep(fig, path, *a, **kw):
+        texts = [fig._suptitle.get_text()] if fig._suptitle else []
+        titles[Path(path).parent.name, Path(path).name] = texts + [ax.get_title() for ax in fig.axes]
+        return save(fig, path, *a, **kw)
+
+    monkeypatch.setattr(Figure, "savefig", keep)
+    f = tmp_path / "f.toml"
+    f.write_text('[experiment]\nreplicates = 2\n[env]\nname = "bag_shake"\nmax_actions = 10\n[learner]\n'
+                 'name = "q_lambda"\n[trial]\nname = "episodic"\nepisodes = 3\n'
+                 '[[figure]]\nname = "dur"\nmetric = "duration_s"\ntitle = "time to empty"\n')
+    assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "plain")]) == 0
+    assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "changed"), "--set", "env.max_actions=8",
+                 "--set", "learner.gamma=0.8"]) == 0
+    for png in ("dur.png", "curves.png"):
+        assert not any("with " in t for t in titles["plain", png]), titles["plain", png]
+        assert any(t.endswith("\nwith env.max_actions=8, learner.gamma=0.8") for t in titles["changed", png]), \
+            titles["changed", png]

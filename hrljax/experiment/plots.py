@@ -108,6 +108,17 @@ def stack_labels(ax, labels: list[tuple[float, str]], x: float, size: float = 7.
                     fontsize=size, ha="right", va="bottom")
 
 
+def settings_line(ctx) -> str:
+    """The settings a run changed from its experiment file (``--set``), as a line to add to a
+    figure's title, or '' for none: a figure passed around without its ``spec.json`` still
+    says it was made with, e.g., ``env.mjx_impl=warp``."""
+    overrides = ctx.record.get("overrides") or []
+    if not overrides:
+        return ""
+    text = ", ".join(overrides)
+    return "\nwith " + (text if len(text) <= 120 else text[:117] + "...")
+
+
 def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
     """One ``[[figure]]`` of an experiment (see :class:`hrljax.experiment.spec.Figure`)."""
     cells = ctx.select(fig_spec.where, f"figure '{fig_spec.name}'") if fig_spec.where else ctx.cells
@@ -130,7 +141,7 @@ def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
     band = "+-1 s.d. over runs" if fig_spec.band == "sd" else "95 % band of the mean"
     smooth = f", exponentially smoothed ({fig_spec.smoothing:g})" if fig_spec.smoothing is not None else ""
     ax.set_title((fig_spec.title or fig_spec.metric) + f"\nmean and {band}{smooth}, "
-                 f"{ctx.record['replicates']} runs per cell", fontsize=9)
+                 f"{ctx.record['replicates']} runs per cell" + settings_line(ctx), fontsize=9)
     ax.set_xlabel(fig_spec.xlabel)
     ax.set_ylabel(fig_spec.ylabel or fig_spec.metric)
     ax.grid(alpha=0.3)
@@ -213,8 +224,8 @@ def heatmap(ctx, prs: pd.DataFrame, fig_spec, column: str) -> None:
     fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.85, label=f"{fig_spec.metric} ({fig_spec.window})")
     others = len(cells) // max(1, len(values))
     note = f", averaged over {others} cells of the other axes" if others > 1 else ""
-    fig.suptitle((fig_spec.title or fig_spec.metric) + f": mean over runs ({ctx.record['replicates']} per cell{note})",
-                 fontsize=10)
+    fig.suptitle((fig_spec.title or fig_spec.metric) + f": mean over runs ({ctx.record['replicates']} per cell{note})"
+                 + settings_line(ctx), fontsize=10)
     fig.savefig(ctx.out / f"{fig_spec.name}.png", dpi=120)
 
 
@@ -245,6 +256,6 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
         bottom = (0.1 + 0.17 * rows) / fig.get_figheight()  # the legend's rows (inches) below the axes
     rec = ctx.record
     fig.suptitle(f"{rec['name']}: mean and 95 % band over {rec['replicates']} runs per cell "
-                 "(dashed: the paper's number over the episodes it refers to)", fontsize=10)
-    fig.tight_layout(rect=(0, bottom, 1, 0.95))
+                 "(dashed: the paper's number over the episodes it refers to)" + settings_line(ctx), fontsize=10)
+    fig.tight_layout(rect=(0, bottom, 1, 0.95 if not settings_line(ctx) else 0.95 - 0.25 / fig.get_figheight()))
     fig.savefig(path or ctx.out / "curves.png", dpi=110)

@@ -100,6 +100,7 @@ def render_run_figure(ctx, fig_spec, prs) -> None:
     or its course while learning, the first ``steps`` steps (``trajectory``). ``prs``
     (the per-run statistics of :func:`~hrljax.experiment.reduce.per_run_stats`) picks the
     run for ``replicate = "median"``."""
+    from hrljax.experiment.plots import settings_line
     from hrljax.experiment.reduce import stat_column
 
     cells = ctx.select(fig_spec.where, f"figure '{fig_spec.name}'")
@@ -117,10 +118,10 @@ def render_run_figure(ctx, fig_spec, prs) -> None:
         comps, params, run_key = run_of(ctx, cell["index"], replicate)
         trace = comps["trial"].make(comps["env"], comps["learner"], comps.get("advisor"), trace_steps=fig_spec.steps)
         records = jax.tree.map(np.asarray, jax.jit(trace)(run_key, params))
-        title = (fig_spec.title or "the run while it learns") + f" ({label})"
+        title = (fig_spec.title or "the run while it learns") + f" ({label})" + settings_line(ctx)
         comps["env"].draw_run(ctx.out / f"{fig_spec.name}.png", records, params["env"], title=title)
         return
     env, params, actions, run_key = greedy_actions(ctx, cell["index"], replicate, fig_spec.steps)
-    title = (fig_spec.title or "greedy policy after learning") + f" ({label})"
+    title = (fig_spec.title or "greedy policy after learning") + f" ({label})" + settings_line(ctx)
     env.render_trajectory(ctx.out / f"{fig_spec.name}.png", params, actions,
                           key=keys.stream(run_key, keys.EVAL), title=title)
