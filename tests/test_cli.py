@@ -232,8 +232,7 @@ def test_figures_made_with_changed_settings_name_them(tmp_path, monkeypatch):
     save = Figure.savefig
 
     def keep(fig, path, *a, **kw):
-        texts = [fig._suptitle.get_text()] if fig._suptitle else []
-        titles[Path(path).parent.name, Path(path).name] = texts + [ax.get_title() for ax in fig.axes]
+        titles[Path(path).parent.name, Path(path).name] = [fig.get_suptitle()] + [ax.get_title() for ax in fig.axes]
         return save(fig, path, *a, **kw)
 
     monkeypatch.setattr(Figure, "savefig", keep)
