@@ -220,10 +220,10 @@ def small_trial(episodes=6, eval_every=3, block=2):
 
 def test_runs_are_batch_invariant_and_deterministic():
     """Run 3 of five equals itself in a batch of two and in a shuffled batch, bit for bit,
-    and a rerun is identical. A run outside ``vmap`` (or in a batch of
-    one, where XLA drops the batch dimension) agrees to float rounding only: XLA blocks the
-    first convolution's weight gradient differently without a batch (the runner always
-    runs padded batches, so no result depends on this)."""
+    and a rerun is identical. A run outside ``vmap`` (or in a batch of one, where XLA drops
+    the batch dimension) agrees to float rounding only: XLA blocks the first convolution's
+    weight gradient differently without a batch (the runner always runs padded batches, so
+    no result depends on this)."""
     env, learner, trial = small_trial()
     params = params_of(env, learner, trial, epsilon=0.3, alpha=0.02)
     run = trial.make(env, learner, None)

@@ -254,8 +254,9 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
         fig.legend(handles, labels, loc="lower center", ncol=min(4, len(handles)), fontsize=8, frameon=False)
         rows = int(np.ceil(len(handles) / 4))
         bottom = (0.1 + 0.17 * rows) / fig.get_figheight()  # the legend's rows (inches) below the axes
-    rec = ctx.record
+    rec, changed = ctx.record, settings_line(ctx)
     fig.suptitle(f"{rec['name']}: mean and 95 % band over {rec['replicates']} runs per cell "
-                 "(dashed: the paper's number over the episodes it refers to)" + settings_line(ctx), fontsize=10)
-    fig.tight_layout(rect=(0, bottom, 1, 0.95 if not settings_line(ctx) else 0.95 - 0.25 / fig.get_figheight()))
+                 "(dashed: the paper's number over the episodes it refers to)" + changed, fontsize=10)
+    top = 0.95 - (0.25 / fig.get_figheight() if changed else 0.0)  # room for the title's second line
+    fig.tight_layout(rect=(0, bottom, 1, top))
     fig.savefig(path or ctx.out / "curves.png", dpi=110)
