@@ -29,7 +29,8 @@ def traced():
 
 
 def test_trajectory_is_the_simulated_scene(traced):
-    trace, states = traced
+    trace, states, taken = traced
+    assert taken == ACTIONS
     n_steps = len(ACTIONS) * ENV.n_sub
     assert trace["time_s"].shape == (n_steps,) and trace["qpos"].shape == (n_steps, ENV.mj_model.nq)
     assert np.all(np.diff(trace["time_s"]) > 0)
@@ -41,6 +42,19 @@ def test_trajectory_is_the_simulated_scene(traced):
     # the short knot opens during the Y shaking and the objects end on the table
     assert bool(states[3].opened)
     assert np.all(trace["obj_pos"][-1, :, 2] < 0.01)
+
+
+def test_a_policy_is_followed_until_the_bag_is_empty(traced):
+    """A policy (the policy figure's greedy one) drives the same steps as its actions given
+    in advance, and its rollout stops at the action that empties the bag."""
+    trace, states, _ = traced
+    emptied = [bool(np.all(np.isfinite(np.asarray(s.reg_s)))) for s in states]
+    expected = emptied.index(True) + 1 if any(emptied) else len(ACTIONS)
+    replay = lambda obs, state: ACTIONS[int(state.step)]  # noqa: E731
+    got, got_states, taken = simulate_actions(ENV, PARAMS, replay, noise=NOISE, steps=len(ACTIONS))
+    assert taken == ACTIONS[:expected]
+    np.testing.assert_array_equal(got["qpos"], trace["qpos"][: len(got["qpos"])])
+    np.testing.assert_array_equal(np.asarray(got_states[-1].reg_s), np.asarray(states[expected - 1].reg_s))
 
 
 def test_png_without_gl(tmp_path, traced):

@@ -86,6 +86,9 @@ def test_bag_knot_notebook(tmp_path):
     nb = execute("bag_knot.ipynb", {"HRLJAX_Q_BAG_RESULTS": str(tmp_path / "q"),
                                     "HRLJAX_MJX_BAG_RESULTS": str(tmp_path / "mjx")})
     assert images(nb) >= 5
+    # the MJX experiment's policy figure (a rerun of its median run, rolled out greedily and
+    # drawn): made on the way, and checked nowhere else end to end
+    assert (tmp_path / "mjx" / "learned_policy_mjx.png").stat().st_size > 20_000
 
 
 def test_a_notebook_finds_its_results_or_says_what_to_run(tmp_path, monkeypatch):

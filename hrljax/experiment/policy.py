@@ -4,8 +4,8 @@ A ``[[figure]]`` with ``kind = "policy"`` names one cell (``where``) and a repli
 number, or ``"median"``: the run whose per-run ``metric`` is nearest the cell's median). The
 run is recomputed from its key and settings (runs are deterministic functions of both,
 so this is the very run in ``runs.parquet``), the final learner state is kept, and the
-greedy policy is rolled out for ``steps`` actions from a fresh episode; the environment
-draws the result (``env.render_trajectory``; the MJX bag uses MuJoCo's renderer where a
+environment rolls its greedy policy out for ``steps`` actions from a fresh episode and
+draws those steps (``env.render_trajectory``; the MJX bag uses MuJoCo's renderer where a
 GL context exists, else a matplotlib side view, and says which in the picture). A
 ``kind = "trajectory"`` figure instead traces the run itself while it learns (the trial's
 ``make(..., trace_steps=steps)``) and lets the environment draw it (``env.draw_run``:
@@ -36,23 +36,19 @@ def run_of(ctx, cell_index: int, replicate: int):
     return group.build(), params, keys.run_key(ctx.record["seed"], group.cells[row].key_id, replicate)
 
 
-def greedy_actions(ctx, cell_index: int, replicate: int, steps: int):
-    """The components, params and ``steps`` greedy actions of run (cell, replicate)."""
+def greedy_policy(ctx, cell_index: int, replicate: int):
+    """The components, params and greedy policy ``choose(obs, state) -> action`` after
+    learning of run (cell, replicate), and the run's key."""
     comps, params, run_key = run_of(ctx, cell_index, replicate)
     env, learner, advisor = comps["env"], comps["learner"], comps.get("advisor")
     trial = comps["trial"].make(env, learner, advisor, return_state=True)
     _, lstate = jax.jit(trial)(run_key, params)
     ep = params["env"]
-    obs, state = env.reset(keys.stream(run_key, keys.EVAL), ep)
-    step = jax.jit(env.step)
-    actions = []
-    for t in range(steps):
-        action = int(learner.greedy(lstate, obs, env.action_mask(state, ep)))
-        actions.append(action)
-        obs, state, _, done, _ = step(keys.step_key(run_key, t), state, jnp.int32(action), ep)
-        if bool(done):
-            break
-    return env, ep, actions, run_key
+
+    def choose(obs, state):
+        return learner.greedy(lstate, obs, env.action_mask(state, ep))
+
+    return env, ep, choose, run_key
 
 
 def check_run_figure(grid, fig_spec) -> None:
@@ -121,7 +117,9 @@ def render_run_figure(ctx, fig_spec, prs) -> None:
         title = (fig_spec.title or "the run while it learns") + f" ({label})" + settings_line(ctx)
         comps["env"].draw_run(ctx.out / f"{fig_spec.name}.png", records, params["env"], title=title)
         return
-    env, params, actions, run_key = greedy_actions(ctx, cell["index"], replicate, fig_spec.steps)
+    env, params, choose, run_key = greedy_policy(ctx, cell["index"], replicate)
     title = (fig_spec.title or "greedy policy after learning") + f" ({label})" + settings_line(ctx)
-    env.render_trajectory(ctx.out / f"{fig_spec.name}.png", params, actions,
+    # the env rolls the policy out from a fresh episode (the run's evaluation stream), for
+    # fig_spec.steps actions or until the episode ends, and draws those very steps
+    env.render_trajectory(ctx.out / f"{fig_spec.name}.png", params, choose, steps=fig_spec.steps,
                           key=keys.stream(run_key, keys.EVAL), title=title)

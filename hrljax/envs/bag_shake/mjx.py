@@ -570,19 +570,26 @@ class MjxBagShake(KinematicBagShake):
         acc = (v1 - v0) / jnp.maximum(h, 1e-9)
         return start + x0, v0, acc, h
 
-    def render_trajectory(self, path, params, actions, key=None, title="") -> str:
-        """PNG of the model and of ``actions`` from a reset (see :mod:`.render`); how it was drawn."""
+    def render_trajectory(self, path, params, actions, key=None, title="", steps=None) -> str:
+        """PNG of the model and of a trajectory from a reset (see :mod:`.render`); how it was drawn.
+
+        ``actions``: the actions, or a policy ``choose(obs, state) -> action`` followed for
+        at most ``steps`` actions or until the bag is empty."""
         from hrljax.envs.bag_shake.render import render_png
 
-        return render_png(path, self, params, list(actions), key=key, title=title)
+        return render_png(path, self, params, actions, key=key, title=title, steps=steps)
 
-    def step(self, key, state: MjxBagState, action, params):
+    def step(self, key, state: MjxBagState, action, params, *, trace: bool = False):
+        """One action: the move's physics steps, then its outcome. With ``trace`` (figures),
+        ``info["trace"]`` is the :class:`MjxTrace` of those physics steps."""
         del key  # all randomness of an episode is drawn at reset
         ref_pos, ref_vel, ref_acc, h = self.move_reference(state, action, params)
-        new, read = self.simulate(state, ref_pos, ref_vel, ref_acc, h, params)
+        new, read, *traced = self.simulate(state, ref_pos, ref_vel, ref_acc, h, params, trace=trace)
         new = new.replace(pos=jnp.asarray(action, jnp.int32), step=state.step + 1,
                           read_reward=state.read_reward + read)
         emptied, info = self._outcome(state, new, action)
+        if trace:
+            info["trace"] = traced[0]
         reward = deliver_reward(read, new.read_reward, emptied | info["truncated"], params)
         return new.pos, new, reward, emptied, info
 

@@ -1,7 +1,7 @@
 """Pictures of the MJX bag-shaking scene: the model, and a short trajectory of given actions.
 
-:func:`simulate_actions` runs one bag through a sequence of actions on the MJX backend and
-keeps every physics step (:class:`~hrljax.envs.bag_shake.mjx.MjxTrace`);
+:func:`simulate_actions` runs one bag through a sequence of actions (or a policy's) on the
+MJX backend and keeps every physics step (:class:`~hrljax.envs.bag_shake.mjx.MjxTrace`);
 :func:`render_png` draws the model at the start and at snapshots along that trajectory,
 above a panel of the gripper's and the objects' heights and the knot's slip against time.
 
@@ -38,35 +38,42 @@ def action_index(name: str) -> int:
     return grid.state_index(axis, int(name[1:]))
 
 
-def simulate_actions(env, params, actions, noise=None, key=None):
+def simulate_actions(env, params, actions, noise=None, key=None, steps=None):
     """Run ``actions`` from the reset state; per physics step trace, concatenated.
 
-    Returns ``(trace, states)``: a dict of numpy arrays (``time_s``, ``qpos``, ``grip_pos``,
-    ``knot_pos``, ``obj_pos``, ``slip_mm``, ``excess``...) over all physics steps, and the
-    list of states after each action.
+    ``actions`` is a sequence of actions, or a policy ``choose(obs, state) -> action``
+    followed for at most ``steps`` actions, stopping when the bag is empty (the policy
+    figure: its actions and its picture come from these very steps, the env's own
+    ``step``). Returns ``(trace, states, actions)``: a dict of numpy arrays (``time_s``,
+    ``qpos``, ``grip_pos``, ``knot_pos``, ``obj_pos``, ``slip_mm``, ``excess``...) over all
+    physics steps, the list of states after each action, and the actions taken.
     """
+    import functools
+
     import jax
     import jax.numpy as jnp
 
+    key = jax.random.key(0) if key is None else key
     if noise is None:
-        key = jax.random.key(0) if key is None else key
-        _, state = env.reset(key, params)
+        obs, state = env.reset(key, params)
     else:
-        _, state = env.reset_with(noise)
+        obs, state = env.reset_with(noise)
+    choose = actions if callable(actions) else None
+    planned = None if choose else list(actions)
+    n = (len(planned) if planned is not None else steps) or 0
+    step = jax.jit(functools.partial(env.step, trace=True))  # params an argument, not a constant
 
-    @jax.jit
-    def one(state, action):
-        ref = env.move_reference(state, action, params)
-        new, reward, trace = env.simulate(state, *ref, params, trace=True)
-        return new.replace(pos=action, step=state.step + 1), reward, trace
-
-    traces, states = [], []
-    for a in actions:
-        state, _, trace = one(state, jnp.int32(a))
-        traces.append(jax.tree.map(np.asarray, trace))
+    taken, traces, states = [], [], []
+    for t in range(n):
+        action = int(choose(obs, state)) if choose else planned[t]
+        obs, state, _, done, info = step(jax.random.fold_in(key, t), state, jnp.int32(action), params)
+        taken.append(action)
+        traces.append(jax.tree.map(np.asarray, info["trace"]))
         states.append(state)
+        if choose and bool(done):
+            break
     trace = {k: np.concatenate([getattr(t, k) for t in traces]) for k in traces[0].__dataclass_fields__}
-    return trace, states
+    return trace, states, taken
 
 
 def _frames_mujoco(env, params, qpos_frames, width, height):
@@ -113,14 +120,16 @@ def _draw_side(ax, trace, i, params, n_obj):
 
 
 def render_png(path, env, params, actions, noise=None, key=None, frames=6, how="auto", width=320, height=240,
-               traced=None, title=""):
-    """Write a PNG of the model and of the trajectory of ``actions``; returns how it was drawn.
+               traced=None, title="", steps=None):
+    """Write a PNG of the model and of the trajectory of ``actions`` (a sequence, or a policy
+    followed for ``steps`` actions: :func:`simulate_actions`); returns how it was drawn.
 
     ``traced`` is :func:`simulate_actions`' result for these actions, if already at hand.
     """
     from matplotlib.figure import Figure
 
-    trace, states = traced if traced is not None else simulate_actions(env, params, actions, noise=noise, key=key)
+    trace, states, actions = traced if traced is not None else simulate_actions(
+        env, params, actions, noise=noise, key=key, steps=steps)
     steps = len(trace["time_s"])
     picks = np.linspace(0, steps - 1, frames).astype(int)
     images, used = None, "matplotlib"
