@@ -66,6 +66,7 @@ def simulate_actions(env, params, actions, noise=None, key=None, steps=None):
     taken, traces, states = [], [], []
     for t in range(n):
         action = int(choose(obs, state)) if choose else planned[t]
+        # (the MJX step draws nothing: an episode's randomness is drawn at reset)
         obs, state, _, done, info = step(jax.random.fold_in(key, t), state, jnp.int32(action), params)
         taken.append(action)
         traces.append(jax.tree.map(np.asarray, info["trace"]))
@@ -130,8 +131,8 @@ def render_png(path, env, params, actions, noise=None, key=None, frames=6, how="
 
     trace, states, actions = traced if traced is not None else simulate_actions(
         env, params, actions, noise=noise, key=key, steps=steps)
-    steps = len(trace["time_s"])
-    picks = np.linspace(0, steps - 1, frames).astype(int)
+    n_physics = len(trace["time_s"])
+    picks = np.linspace(0, n_physics - 1, frames).astype(int)
     images, used = None, "matplotlib"
     if how in ("auto", "mujoco"):
         try:
