@@ -55,6 +55,8 @@ def test_a_policy_is_followed_until_the_bag_is_empty(traced):
     assert taken == ACTIONS[:expected]
     np.testing.assert_array_equal(got["qpos"], trace["qpos"][: len(got["qpos"])])
     np.testing.assert_array_equal(np.asarray(got_states[-1].reg_s), np.asarray(states[expected - 1].reg_s))
+    with pytest.raises(ValueError, match="no action to take"):
+        simulate_actions(ENV, PARAMS, replay, noise=NOISE)  # a policy without steps
 
 
 def test_png_without_gl(tmp_path, traced):

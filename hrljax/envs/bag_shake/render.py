@@ -53,14 +53,16 @@ def simulate_actions(env, params, actions, noise=None, key=None, steps=None):
     import jax
     import jax.numpy as jnp
 
+    choose = actions if callable(actions) else None
+    planned = None if choose else list(actions)
+    n = (len(planned) if planned is not None else steps) or 0
+    if n < 1:
+        raise ValueError("simulate_actions: no action to take (give actions, or a policy and steps >= 1)")
     key = jax.random.key(0) if key is None else key
     if noise is None:
         obs, state = env.reset(key, params)
     else:
         obs, state = env.reset_with(noise)
-    choose = actions if callable(actions) else None
-    planned = None if choose else list(actions)
-    n = (len(planned) if planned is not None else steps) or 0
     step = jax.jit(functools.partial(env.step, trace=True))  # params an argument, not a constant
 
     taken, traces, states = [], [], []
