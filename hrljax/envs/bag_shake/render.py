@@ -53,10 +53,12 @@ def simulate_actions(env, params, actions, noise=None, key=None, steps=None):
     import jax
     import jax.numpy as jnp
 
+    from hrljax.core import keys
+
     choose = actions if callable(actions) else None
-    planned = None if choose else list(actions)
-    n = (len(planned) if planned is not None else steps) or 0
-    if n < 1:
+    planned = [] if choose is not None else list(actions)
+    n = steps if choose is not None else len(planned)
+    if not n or n < 1:
         raise ValueError("simulate_actions: no action to take (give actions, or a policy and steps >= 1)")
     key = jax.random.key(0) if key is None else key
     if noise is None:
@@ -67,13 +69,13 @@ def simulate_actions(env, params, actions, noise=None, key=None, steps=None):
 
     taken, traces, states = [], [], []
     for t in range(n):
-        action = int(choose(obs, state)) if choose else planned[t]
-        # (the MJX step draws nothing: an episode's randomness is drawn at reset)
-        obs, state, _, done, info = step(jax.random.fold_in(key, t), state, jnp.int32(action), params)
+        action = int(choose(obs, state)) if choose is not None else planned[t]
+        # the trial's per-step keys (the MJX step draws nothing: its randomness is drawn at reset)
+        obs, state, _, done, info = step(keys.step_key(key, t), state, jnp.int32(action), params)
         taken.append(action)
         traces.append(jax.tree.map(np.asarray, info["trace"]))
         states.append(state)
-        if choose and bool(done):
+        if choose is not None and bool(done):
             break
     trace = {k: np.concatenate([getattr(t, k) for t in traces]) for k in traces[0].__dataclass_fields__}
     return trace, states, taken
