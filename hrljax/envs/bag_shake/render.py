@@ -159,6 +159,7 @@ def render_png(path, env, params, actions, noise=None, key=None, frames=6, how="
             _draw_side(ax, trace, i, params, n_obj)
     ax = fig.add_subplot(grid_spec[1, :])
     t = trace["time_s"]
+    ax.plot(t, trace["grip_pos"][:, 0] * 1e3, label="gripper X (mm)")  # the knot turned in the plane: X moves
     ax.plot(t, trace["grip_pos"][:, 1] * 1e3, label="gripper Y (mm)")
     ax.plot(t, trace["grip_pos"][:, 2] * 1e3, label="gripper Z (mm)")
     ax.plot(t, (trace["knot_pos"][:, 1]) * 1e3, label="knot Y (mm)", ls="--")
