@@ -58,7 +58,7 @@ def simulate_actions(env, params, actions, noise=None, key=None, steps=None):
     choose = actions if callable(actions) else None
     planned = [] if choose is not None else list(actions)
     n = steps if choose is not None else len(planned)
-    if not n or n < 1:
+    if n is None or n < 1:
         raise ValueError("simulate_actions: no action to take (give actions, or a policy and steps >= 1)")
     key = jax.random.key(0) if key is None else key
     if noise is None:
