@@ -162,6 +162,19 @@ def test_lifelong_trial_is_batch_invariant_and_deterministic():
     assert np.all(m["punishments"] <= m["errors"])  # p_false = 0: no punishment without an error
 
 
+def test_a_lap_the_budget_cut_short_is_not_clean():
+    # 8 training laps and 1 unseen; the step budget stops the robot during lap 3 (index 2)
+    pun = np.array([20, 15, 9, 0, 0, 0, 0, 0, 0], np.float32)
+    sums = {n: jnp.zeros(9) for n in ("errors", "bumps", "deviation", "predicted_tbf_s")}
+    sums.update(punishments=jnp.asarray(pun), steps=jnp.asarray([90, 80, 40, 0, 0, 0, 0, 0, 0], jnp.float32))
+    completed = jnp.asarray([1, 1, 0, 0, 0, 0, 0, 0, 0], bool)
+    m = LifelongTrial.lap_metrics(sums, completed, 0.3, 8)
+    np.testing.assert_array_equal(np.asarray(m["clean_from_here"]), 0)
+    # the same sums with every lap completed: clean from lap 4 (index 3) on, training laps only
+    m = LifelongTrial.lap_metrics(sums, jnp.ones(9, bool), 0.3, 8)
+    np.testing.assert_array_equal(np.asarray(m["clean_from_here"]), [0, 0, 0, 1, 1, 1, 1, 1, 0])
+
+
 def test_a_silent_human_gives_no_punishments_and_errors_still_count():
     fn, params = small_trial()
     params = dict(params, advisor=Punisher().schema.leaves(p_punish=0.0))

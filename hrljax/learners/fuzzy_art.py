@@ -9,8 +9,8 @@ Grossberg and Rosen's network (which differs from theirs in the points marked *)
 1. activation of every state ``T_j(I) = |I ^ w_j| / |w_j|`` (Eq. 9; ``^`` the
    component-wise minimum, Eq. 10, ``|.|`` the L1 norm, Eq. 11); * no choice parameter
    alpha in the denominator;
-2. the winner ``J = argmax_j T_j`` (Eq. 12; the lowest index on a tie);
-3. resonance iff ``|I ^ w_J| >= rho |I|`` (Eq. 12's vigilance test); * only the winner
+2. the winner ``J = argmax_j T_j`` (step 2, unnumbered; the lowest index on a tie);
+3. resonance iff ``|I ^ w_J| >= rho |I|`` (Eq. 12, the vigilance test); * only the winner
    is tested: without resonance a new state is created with prototype ``I`` (no search
    down the ranking);
 4. on resonance ``w_J <- beta I + (1 - beta) w_J`` (Eq. 13; * the paper writes I where

@@ -34,9 +34,11 @@ beside the noisy reinforcement), ``bumps``, ``steps``, ``duration_s``, ``complet
 ``predicted_tbf_s`` (mean of the ensemble's own Tbf estimate, Eq. 3),
 ``punishments_training`` and ``punishments_first`` (the punishments of this lap if it is
 a training lap / the first lap, for ratios), ``clean_from_here`` (1 on a training lap
-from which on, itself included, the robot was never punished again in training; the
-first such lap is the paper's "after N laps ... without errors"), ``punish_rate`` (per minute) and the learner's
-metrics (its Fuzzy ART states, transfers).
+from which on, itself included, the robot completed every training lap and was never
+punished again in training; the first such lap is the paper's "after N laps ... without
+errors"), ``punish_rate`` (per minute) and the learner's metrics (its Fuzzy ART states,
+transfers). The laps a robot stopped by ``lap_budget`` never reached have ``completed``
+0 and sums of 0 (no punishments because no driving): read them beside ``completed``.
 
 Keys: period t uses ``keys.step_key(keys.stream(run_key, S), t)`` for S = ENV, LEARNER,
 ADVISOR; the release onto the unseen map uses the EVAL stream. Nothing depends on a
@@ -73,7 +75,8 @@ TRIAL_METRICS = (
     MetricSpec("punishments_training", "episode", "punishments if this is a training lap, else 0", "", -1),
     MetricSpec("punishments_first", "episode", "punishments if this is the first lap, else 0", "", -1),
     MetricSpec("clean_from_here", "episode",
-               "1 on a training lap after which (itself included) no training lap was punished", "", +1),
+               "1 on a training lap after which (itself included) every training lap was completed "
+               "and none punished", "", +1),
     MetricSpec("punish_rate", "episode", "punishments per minute in the lap", "1/min", -1),
 )
 LEARNER_HOOKS = ("act", "reinforce", "lap_summary")
@@ -213,7 +216,11 @@ class LifelongTrial(Trial):
         training = lap < n_train
         pun = sums["punishments"]
 
-        later = jnp.cumsum(jnp.where(training, pun, 0.0)[::-1])[::-1]  # this and the later training laps
+        def from_here(x):  # the sum over this and the later training laps
+            return jnp.cumsum(jnp.where(training, x, 0.0)[::-1])[::-1]
+
+        # A lap the step budget cut short, or never reached, has no punishments but is not clean.
+        clean = training & (from_here(pun) == 0) & (from_here(1.0 - completed.astype(jnp.float32)) == 0)
 
         return {
             "punishments": pun, "errors": sums["errors"], "bumps": sums["bumps"], "steps": steps,
@@ -223,6 +230,6 @@ class LifelongTrial(Trial):
             "predicted_tbf_s": sums["predicted_tbf_s"] / jnp.maximum(steps, 1.0),
             "punishments_training": jnp.where(training, pun, 0.0),
             "punishments_first": jnp.where(lap == 0, pun, 0.0),
-            "clean_from_here": (training & (later == 0)).astype(jnp.float32),
+            "clean_from_here": clean.astype(jnp.float32),
             "punish_rate": pun / jnp.maximum(duration / 60.0, 1e-9),
         }
