@@ -190,7 +190,8 @@ def cq_lambda_schema() -> Schema:
         Float("success_reward", 20.0, source=f"{paper} Eq. 5",
               doc="R-bar: an episode is a success iff its reward exceeds this"),
         Prob("performance_threshold", 0.6, source=f"{paper} Secs. 3, 4.4",
-             doc="Lambda: ask for advice iff L_ave < Lambda (Eq. 6); the start value if adaptive"),
+             doc="Lambda: ask for advice iff L_ave < Lambda (Eq. 6); unused if adaptive (Fig. 10 sets "
+                 "Lambda = (1 + L_ave)/2 whenever a semi-autonomous phase starts; none is asked before the first)"),
         Int("forced_autonomous", 10, lo=0, hi=1_000_000, source=f"{paper} footnote 4",
             doc="K: the first K episodes are autonomous whatever L_ave"),
         Bool("adaptive", False, source=f"{paper} Fig. 10",

@@ -11,7 +11,10 @@ been chosen epsilon-greedily in ``s'``:
 
 with ``Q(s', .) = 0`` when ``s'`` is terminal (the bag emptied). An episode that hits the
 action horizon bootstraps like any other step (the horizon is a time limit, not a state
-of the task). Traces start at zero every episode. Exploration is the paper's footnote 5
+of the task). Traces start at zero every episode: Fig. 3 initialises e = 0 once, before
+its episode loop, but a trace carried over would credit the last episode's pairs with the
+next one's rewards across the terminal state that ended it (Sutton and Barto's Watkins
+Q(lambda) resets it per episode, as we do; so does the NumPy reference). Exploration is the paper's footnote 5
 epsilon-greedy (a non-best action with probability epsilon), with epsilon = 0.1 for all
 but the last ``greedy_last`` = 5 episodes, which are greedy (Sec. 4.4).
 

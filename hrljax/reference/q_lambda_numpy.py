@@ -1,4 +1,5 @@
-"""Watkins' Q(lambda) exactly as CQ paper Fig. 3, with a dense float64 trace table."""
+"""Watkins' Q(lambda) as CQ paper Fig. 3, with a dense float64 trace table (traces reset per
+episode: :mod:`hrljax.learners.q_lambda` says why)."""
 
 from __future__ import annotations
 
