@@ -88,11 +88,11 @@ def ql_greedy_samples(ks, ls, obs, mask):
 
 
 @jax.jit
-def resolve_samples(ks, ls, a_pi, a_h, p_accept):
+def resolve_samples(ks, ls, a_pi, a_h, p_accept, hp):
     def one(k):
         k_res, k_acc = jax.random.split(k)
         accepts = jax.random.uniform(k_acc) < p_accept  # the human's answer, drawn independently
-        res = MINT.resolve(k_res, ls, jnp.int32(1), jnp.ones(A, bool), a_pi, a_h, accepts, HP_MINT)
+        res = MINT.resolve(k_res, ls, jnp.int32(1), jnp.ones(A, bool), a_pi, a_h, accepts, hp)
         return res.action, res.executed, res.questioned
 
     return jax.vmap(one)(ks)
@@ -226,15 +226,19 @@ RESOLVE_CASES = [
     ([0.0, 2.0, 1.0], 0.6, 2, 0, 1.0),  # questioned w.p. beta, human always accepts
     ([0.0, 2.0, 1.0], 0.6, 1, 2, 0.3),  # questioned w.p. beta, accepted w.p. 0.3
     ([0.0, 2.0, 1.0], 0.9, 0, 0, 1.0),  # the human endorses a sub-optimal proposal: not questioned
+    ([2.0, 2.0, 0.0], 0.7, 0, 2, 0.6),  # accepted: a_pi, or one of two Q-best actions
 ]
 
 
+@pytest.mark.parametrize("questioned_action", ["proposal", "q_greedy"])
 @pytest.mark.parametrize("case", RESOLVE_CASES)
-def test_arbitration_matches_alg1(case):
+def test_arbitration_matches_alg1(case, questioned_action):
     q_row, beta, a_pi, a_h, p_accept = case
-    ls = mint_state(MINT, q_row, [0.0] * 3, beta, 4, HP_MINT)
-    ref = mint_ref(q_row, [0.0] * 3, beta, 4).resolve_probs(1, np.ones(A, bool), a_pi, a_h, p_accept)
-    out = resolve_samples(sample_keys(), ls, jnp.int32(a_pi), jnp.int32(a_h), jnp.float32(p_accept))
+    hp = leaves(MINT, questioned_action=questioned_action)
+    ls = mint_state(MINT, q_row, [0.0] * 3, beta, 4, hp)
+    ref = mint_ref(q_row, [0.0] * 3, beta, 4).resolve_probs(1, np.ones(A, bool), a_pi, a_h, p_accept,
+                                                            questioned_action)
+    out = resolve_samples(sample_keys(), ls, jnp.int32(a_pi), jnp.int32(a_h), jnp.float32(p_accept), hp)
     a, ex, qu = (np.asarray(x) for x in out)
     outcomes = list(ref)
     codes = np.full(len(a), -1)

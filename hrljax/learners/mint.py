@@ -42,10 +42,15 @@ Readings of the paper, with reasons:
 * A rejected proposal is not a new visit: the robot has not left s, no sample is
   learned, so nu(s) (and with it alpha and epsilon) is unchanged; the step does count
   against the episode's horizon (Eq. 1: nothing is executed "in the next step").
-* When the human accepts the robot's questioning the robot executes a_pi (Alg. 1
-  line 17), not a fresh Q-greedy action; the paper's dialogue ("I think it is better to
-  do <actions according to Q>") coincides with it whenever a_pi came from the Q branch,
-  which is most of the time once beta is high.
+* When the human accepts the robot's questioning, Alg. 1 line 17 executes a_pi, the
+  robot's own proposal, while Sec. 3.5 has the human "follow an alternative suggestion
+  based on the robot's Q-function" and Sec. 4.2's dialogue says "I think it is better to do
+  <ACTIONS-ACCORDING-TO-Q-FUNCTION>". The two differ when a_pi came from A (probability
+  1 - beta) or from exploration (epsilon = 1/sqrt(nu)): then the robot questions a
+  suggestion for not being Q-optimal and does something that is not Q-optimal either (in
+  sorting with random box advice, 14 % of the accepted questionings of a 60-episode run).
+  ``questioned_action = "proposal"`` (the default) is line 17; ``"q_greedy"`` executes a
+  Q-best available action instead (uniform among ties).
 * Alg. 4 line 4 reads ``p1 <= 1 - beta``; we use ``<`` so that beta = 1 never follows A
   (the two differ only on a draw of exactly 1 - beta).
 * A and its arg-max run over the available actions only (an unavailable action is never
@@ -61,7 +66,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from hrljax.core.registry import register
-from hrljax.core.settings import Float, Int, Prob, Schema, merge_schemas
+from hrljax.core.settings import Choice, Float, Int, Prob, Schema, merge_schemas
 from hrljax.core.teacher import REJECT
 from hrljax.core.types import EnvSpec, Learner, MetricSpec, Transition
 from hrljax.learners import draws
@@ -84,6 +89,10 @@ class Resolution(NamedTuple):
     questioned: jax.Array  # the robot suggested that the human drop a_h (line 15)
 
 
+QUESTIONED_ACTIONS = ("proposal", "q_greedy")
+PROPOSAL, Q_GREEDY = range(len(QUESTIONED_ACTIONS))
+
+
 def mint_schema() -> Schema:
     return merge_schemas(q_learning_schema(), Schema((
         Float("eta", 10.0, lo=0.0, source="MINT-RL Sec. 4.1.1",
@@ -93,6 +102,9 @@ def mint_schema() -> Schema:
              doc="delta_beta of Alg. 5: added after every episode past the warm-up (0: no self-confidence)"),
         Int("beta_warmup", 7, lo=0, hi=1_000_000, source="MINT-RL Sec. 4.2",
             doc="I_min of Alg. 5: beta grows after episodes with 0-based index > I_min"),
+        Choice("questioned_action", "proposal", QUESTIONED_ACTIONS,
+               source="MINT-RL Alg. 1 line 17 (proposal), Secs. 3.5, 4.2 (q_greedy)",
+               doc="what runs when the human accepts the robot's questioning: a_pi or a Q-best action"),
     )))
 
 
@@ -159,7 +171,11 @@ class Mint(Learner):
         endorsed = a_h == a_pi  # the human agrees with the robot's own proposal: nothing to question
         questioned = suggested & ~endorsed & ~q_optimal & (jax.random.uniform(key) < ls.beta)  # lines 13-15
         overridden = questioned & accepts  # lines 16-17
-        action = jnp.where(suggested & ~overridden, a_h_safe, a_pi)  # lines 10, 17, 19, 21, 23
+        # line 17 runs a_pi; Secs. 3.5, 4.2 read as a Q-best action (module docstring)
+        q_best = best_actions(ls.rl.q[obs], mask)
+        a_q = draws.pick(jax.random.uniform(jax.random.fold_in(key, 1), q_best.shape), q_best)
+        alternative = jnp.where(hp["questioned_action"] == Q_GREEDY, a_q, a_pi)
+        action = jnp.where(overridden, alternative, jnp.where(suggested, a_h_safe, a_pi))  # lines 10, 17, 19, 21, 23
         return Resolution(action=action.astype(jnp.int32), executed=a_h != REJECT, questioned=questioned)
 
     # -- learning ---------------------------------------------------------------------

@@ -98,8 +98,9 @@ class MintNumpy:
         return (1.0 - self.beta) * p_adv + self.beta * p_rl
 
     # Alg. 1 lines 9-23 -------------------------------------------------------------------
-    def resolve_probs(self, s, mask, a_pi, a_h, p_accept):
-        """``{(action, executed, questioned): probability}``."""
+    def resolve_probs(self, s, mask, a_pi, a_h, p_accept, questioned_action="proposal"):
+        """``{(action, executed, questioned): probability}``; an accepted questioning runs
+        a_pi (``"proposal"``) or a uniform one of the Q-best legal actions (``"q_greedy"``)."""
         if a_h == NO_ADVICE:
             return {(a_pi, True, False): 1.0}
         if a_h == REJECT:
@@ -107,7 +108,9 @@ class MintNumpy:
         if a_h == a_pi or a_h in argmax_set(self.rl.Q[s], legal_actions(mask)):
             return {(a_h, True, False): 1.0}  # an endorsement, or a Q-optimal suggestion
         out = {(a_h, True, False): 1.0 - self.beta}
-        out[(a_pi, True, True)] = self.beta * p_accept
+        alternatives = [a_pi] if questioned_action == "proposal" else argmax_set(self.rl.Q[s], legal_actions(mask))
+        for a in alternatives:
+            out[(a, True, True)] = out.get((a, True, True), 0.0) + self.beta * p_accept / len(alternatives)
         key = (a_h, True, True)
         out[key] = out.get(key, 0.0) + self.beta * (1.0 - p_accept)
         return {k: v for k, v in out.items() if v > 0}
