@@ -102,7 +102,9 @@ def mint_schema() -> Schema:
              doc="delta_beta of Alg. 5: added after every episode past the warm-up (0: no self-confidence)"),
         Int("beta_warmup", 7, lo=0, hi=1_000_000, source="MINT-RL Sec. 4.2",
             doc="I_min of Alg. 5: beta grows after episodes with 0-based index > I_min"),
-        Choice("questioned_action", "proposal", QUESTIONED_ACTIONS,
+        # keyed=False: the two readings run on the same draws (a paired comparison), and the
+        # runs made before the setting existed keep their keys
+        Choice("questioned_action", "proposal", QUESTIONED_ACTIONS, keyed=False,
                source="MINT-RL Alg. 1 line 17 (proposal), Secs. 3.5, 4.2 (q_greedy)",
                doc="what runs when the human accepts the robot's questioning: a_pi or a Q-best action"),
     )))
