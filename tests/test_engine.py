@@ -296,6 +296,11 @@ def test_an_interrupted_chunk_continues_from_its_last_checkpoint(tmp_path, monke
     assert len(list((out / "partial").glob("g000-*.npz"))) == 1
     monkeypatch.undo()
 
+    # pieces of 3 episodes cannot continue a chunk saved at episode 2: refused, the chunk kept
+    with pytest.raises(SpecError, match="saved at episode 2, which pieces of 3 episodes cannot continue"):
+        run_experiment(load_spec(raw, replicates=10), RunOptions(out=out, progress=False, checkpoint_every=3))
+    assert len(list((out / "partial").glob("g000-*.npz"))) == 1
+
     log = io.StringIO()
     result = run_experiment(load_spec(raw, replicates=10), RunOptions(out=out),
                             console=Console(file=log, width=200))

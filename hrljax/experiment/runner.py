@@ -347,6 +347,12 @@ def run_segments(program: Program, host_inputs, store: ResultStore, group_index:
     parts, start = [], 0
     if saved is not None:
         fits = [(a.shape, a.dtype) for a in saved.carry] == [(a.shape, a.dtype) for a in jax.tree.leaves(shapes)]
+        if fits and saved.next_episode % length:  # pieces of this length from there would overrun the trial
+            raise SpecError(
+                f"experiment.checkpoint_every: the chunk in progress {saved.path.name} was saved at episode "
+                f"{saved.next_episode}, which pieces of {length} episodes cannot continue; rerun with the "
+                "checkpoint_every it was saved with (--checkpoint-every N, N dividing "
+                f"{saved.next_episode}), or with --fresh to start again")
         if fits:
             carry = program.to_device(jax.tree.unflatten(jax.tree.structure(shapes), saved.carry))
             parts, start = [saved.metrics], saved.next_episode
