@@ -26,6 +26,7 @@ Written to ``summary.csv`` (one row per cell) and ``summary.md`` (all three tabl
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass, field
@@ -295,8 +296,12 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                     # one episode past the end of its own cell, so the tests count it as the
                     # slowest of that cell
                     a, b = (_censored(prs, ids, col) for ids in (ia, ib))
-                ts = stats.two_sample(a, b)
-                pt = stats.paired(*_by_replicate(prs, cell_pairs, col, censor=col == stat)) if (
+                # the tests see one value per independent draw: runs of pooled cells that share
+                # their run keys (pair_over) are averaged, the means and counts stay per run
+                runs = stats.two_sample(a, b)
+                ts = dataclasses.replace(stats.two_sample(_per_draw(ctx, prs, ia, a), _per_draw(ctx, prs, ib, b)),
+                                         mean_a=runs.mean_a, mean_b=runs.mean_b, n_a=runs.n_a, n_b=runs.n_b)
+                pt = stats.paired(*_by_replicate(ctx, prs, cell_pairs, col, censor=col == stat)) if (
                     matched and col in prs) else stats.Paired(0, np.nan, np.nan, np.nan, np.nan)
                 better = ctx.better(stat)
                 improvement = (better or 1) * (ts.mean_a - ts.mean_b) / abs(ts.mean_b) * 100 if ts.mean_b else np.nan
@@ -324,17 +329,39 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
     return table
 
 
-def _by_replicate(prs: pd.DataFrame, cell_pairs: list[tuple[int, int]], col: str, censor: bool):
+def _per_draw(ctx: Context, prs: pd.DataFrame, cells, x):
+    """``x``, the values of the finite runs of ``cells`` in ``prs``'s order, averaged over the
+    runs that drew the same random numbers (the same cell ``key_id`` and replicate: cells
+    pooled over a ``pair_over`` setting); a cell without a recorded key_id stands alone."""
+    if not len(x):
+        return x
+    rows = prs[prs["cell"].isin(cells) & ~prs["nonfinite"]]
+    draw = [f"k{ctx.cells[c]['key_id']}" if ctx.cells[c].get("key_id") is not None else f"c{c}" for c in rows["cell"]]
+    frame = pd.DataFrame({"draw": draw, "rep": rows["replicate"].to_numpy(), "x": np.asarray(x, float)})
+    return frame.groupby(["draw", "rep"], sort=False)["x"].mean().to_numpy()
+
+
+def _by_replicate(ctx: Context, prs: pd.DataFrame, cell_pairs: list[tuple[int, int]], col: str, censor: bool):
     """The values of ``col`` in the two cells of each pair, matched on the replicate (the
-    runs with the same run key) and concatenated over the pairs; a run that was left out
-    (non-finite) or not run leaves its pair out (NaN). One cell x replicate table for all
-    the pairs: a pooled comparison of a sweep matches hundreds of them."""
+    runs with the same run key); a run that was left out (non-finite) or not run leaves its
+    pair out (NaN). Pairs whose cells share a key_id drew the same random numbers, so they
+    are one independent draw: their values are averaged per key_id and replicate. One cell
+    x replicate table for all the pairs: a pooled comparison of a sweep matches hundreds."""
     cell, rep = prs["cell"].to_numpy(), prs["replicate"].to_numpy()
     x = _censored(prs, np.unique(cell), col, finite_only=False) if censor else prs[col].to_numpy(float)
     table = np.full((cell.max() + 1, rep.max() + 1), np.nan)
     table[cell, rep] = np.where(prs["nonfinite"].to_numpy(), np.nan, x)
     xs, ys = np.asarray(cell_pairs).T
-    return table[xs].ravel(), table[ys].ravel()
+    a, b = table[xs], table[ys]
+    both = np.isfinite(a) & np.isfinite(b)
+    _, draw = np.unique([ctx.cells[i]["key_id"] for i in xs], return_inverse=True)
+    means = []
+    for v in (a, b):
+        total, count = np.zeros((draw.max() + 1, v.shape[1])), np.zeros((draw.max() + 1, v.shape[1]))
+        np.add.at(total, draw, np.where(both, v, 0.0))
+        np.add.at(count, draw, both)
+        means.append(np.where(count > 0, total / np.maximum(count, 1), np.nan).ravel())
+    return means
 
 
 def _censored(prs: pd.DataFrame, cells: list[int], col: str, finite_only: bool = True) -> np.ndarray:
@@ -465,7 +492,8 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                          _pct(c["improvement_pct"]), _pct(c["paper_improvement_pct"]),
                          fmt(c["welch_p"]), fmt(c["mwu_p"]),
                          "-" if not c["paired_n"] else f"{fmt(c['paired_t_p'])} / {fmt(c['wilcoxon_p'])}",
-                         f"{fmt(c['holm_p'])} ({c['test']})", fmt(c["paper_p"]), f"{c['n_a']} / {c['n_b']}"])
+                         f"{fmt(c['holm_p'])} ({c['test']})", fmt(c["paper_p"]), f"{c['n_a']} / {c['n_b']}" + (
+                             f" ({int(c['paired_n'])} draws)" if c["paired_n"] and c["paired_n"] < c["n_a"] else "")])
         parts.append(_md_table(["comparison", "metric", "ours a vs b", "paper a vs b", "ours improvement",
                                 "paper improvement", "Welch p", "Mann-Whitney p", "paired t / Wilcoxon p",
                                 f"Holm p (of {int(compares['holm_p'].notna().sum())})", "paper p", "runs"], rows))
@@ -475,7 +503,10 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                   "over many simulated runs (a run that never reaches a threshold counts as one episode past "
                   "the end); the papers test far fewer samples (episodes of one robot run, or a few "
                   "subjects), so our p values are far smaller for the same effect size. Welch and Mann-Whitney "
-                  "treat the runs of a and b as independent; where a and b share their run keys "
+                  "treat the runs of a and b as independent, except that the runs of pooled cells that "
+                  "drew the same random numbers (the same key and replicate: cells differing only in "
+                  "pair_over settings) are first averaged into one value per draw, as are their paired "
+                  "differences ('runs' then gives the number of draws in brackets); where a and b share their run keys "
                   "(experiment.pair_over), run r of each saw the same random numbers and the paired t and "
                   "Wilcoxon signed-rank tests on the per-replicate differences are the sharper ones; a pooled "
                   "row is paired when its cells match one to one, each pair sharing run keys ('-': not "
