@@ -29,6 +29,8 @@ BAD = [
     (["--max-memory", "lots"], ["--max-memory", "8GB"]),
     (["--max-memory", "inf"], ["--max-memory", "positive, finite"]),
     (["--set", 'experiment.pair_over=["env.reward_timng"]'], ["experiment.pair_over", "did you mean 'env.reward_timing'"]),
+    (["--set", "learner.greedy_last=3000000000"], ["learner.greedy_last = 3000000000", "32-bit range"]),
+    (["--set", "learner.q_init=1e39"], ["learner.q_init = 1e+39", "32-bit range"]),
 ]
 
 
@@ -42,6 +44,21 @@ def test_bad_input_exits_2_with_a_message(extra, expected, capsys, tmp_path):
     assert "Traceback" not in err
     assert err.count("\n") <= 3  # one message, not traceback soup
     assert not (tmp_path / "r").exists() or extra[0] in ("--chunk-size",)
+
+
+def test_out_that_is_a_file_is_refused(tmp_path, capsys):
+    f = tmp_path / "notes.txt"
+    f.write_text("mine")
+    assert main(["run", "q_lambda_bag_shake", "--quiet", "--out", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert "is a file, not a results folder" in err and "Traceback" not in err and f.read_text() == "mine"
+
+
+def test_replicates_set_on_the_command_line_win_over_replicates_cpu():
+    from hrljax.experiment.spec import load_spec
+
+    assert load_spec("cq_lambda_vs_q_lambda").replicates in (200, 1000)  # its replicates_cpu, or on a GPU replicates
+    assert load_spec("cq_lambda_vs_q_lambda", overrides=["experiment.replicates=7"]).replicates == 7
 
 
 def test_unknown_experiment_suggests_the_closest(capsys):

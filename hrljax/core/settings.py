@@ -31,6 +31,8 @@ import numpy as np
 from hrljax.core.errors import SpecError, did_you_mean
 
 KINDS = ("float", "int", "bool", "choice", "path")
+INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
+FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
 @dataclass(frozen=True)
@@ -111,10 +113,14 @@ class Setting:
             if isinstance(value, float) and not value.is_integer():
                 raise SpecError(bad)
             value = int(value)
+            if not INT32_MIN <= value <= INT32_MAX:  # the jitted code gets an int32 (to_leaf)
+                raise SpecError(f"{bad}, within the 32-bit range [{INT32_MIN}, {INT32_MAX}]")
         else:
             value = float(value)
             if not math.isfinite(value):
                 raise SpecError(bad)
+            if abs(value) > FLOAT32_MAX:  # a float32 leaf would be inf
+                raise SpecError(f"{bad}, within the 32-bit range (|x| <= {FLOAT32_MAX:.4g})")
         if self.lo is not None and (value < self.lo or (self.lo_open and value == self.lo)):
             raise SpecError(bad)
         if self.hi is not None and (value > self.hi or (self.hi_open and value == self.hi)):

@@ -246,6 +246,8 @@ def load_spec(name_or_path: str | Path | dict, overrides: list[str] | tuple = ()
         source = str(path)
     for item in overrides:
         apply_override(raw, item)
+    # experiment.replicates set on the command line is meant on every backend
+    replicates_set = any(item.split("=", 1)[0].strip() == "experiment.replicates" for item in overrides)
 
     unknown = [k for k in raw if k not in SECTIONS]
     if unknown:
@@ -264,7 +266,7 @@ def load_spec(name_or_path: str | Path | dict, overrides: list[str] | tuple = ()
                             f"allowed: {', '.join(EXPERIMENT_KEYS)}")
     default_name = Path(source).stem if source != "<python>" else "experiment"
     name = _str(exp.get("name", default_name), "experiment.name")
-    if replicates is None and "replicates_cpu" in exp and _default_backend() == "cpu":
+    if replicates is None and not replicates_set and "replicates_cpu" in exp and _default_backend() == "cpu":
         reps = _int(exp["replicates_cpu"], "experiment.replicates_cpu", lo=1)
     else:
         reps = _int(replicates if replicates is not None else exp.get("replicates", 16),
