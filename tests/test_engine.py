@@ -74,6 +74,21 @@ def test_unkeyed_settings_share_run_keys():
     assert len({c.key_id for c in cells}) == len(by_condition)  # conditions still differ
 
 
+def test_a_value_for_one_component_wins_over_the_general_one():
+    def values(*overrides, key):
+        grid = resolve(load_spec("cq_lambda_vs_q_lambda", overrides=list(overrides)))
+        return {c.settings["learner.name"]: c.settings[key] for c in grid.cells}
+
+    # whichever order the two reach the grid in (epsilon is in the file, q_init is not)
+    assert values("learner.cq_lambda.epsilon=0.3", "learner.epsilon=0.2", key="learner.epsilon") == {
+        "q_lambda": 0.2, "cq_lambda": 0.3}
+    assert values("learner.cq_lambda.q_init=1.0", "learner.q_init=2.0", key="learner.q_init") == {
+        "q_lambda": 2.0, "cq_lambda": 1.0}
+    with pytest.raises(SpecError, match="learner.epsilon is a grid axis and learner.cq_lambda.epsilon sets it "
+                                        "for cq_lambda: set it in one place"):
+        values("learner.cq_lambda.epsilon=0.3", "learner.epsilon=[0.05,0.1]", key="learner.epsilon")
+
+
 def test_conditions_that_would_vanish_or_be_overridden_are_refused():
     from hrljax.core.errors import SpecError
 

@@ -229,7 +229,17 @@ def resolve(spec: ExperimentSpec) -> Grid:
     for path, kind, comp, key, vals, is_axis in checked:
         if is_axis:
             axes.append(Axis(path, f"{kind}.{key}", kind, comp, key, tuple(vals)))
-    scalars = [(path, kind, comp, key, vals[0]) for path, kind, comp, key, vals, is_axis in checked if not is_axis]
+    # a value given for one component (learner.cq_lambda.epsilon) wins over the general one
+    # (learner.epsilon); against a general grid axis it would leave that component's cells
+    # labelled with axis values they do not run, so that is refused
+    for path, kind, comp, key, vals, is_axis in checked:
+        if comp is None and is_axis:
+            for other, k2, c2, key2, _, _ in checked:
+                if k2 == kind and key2 == key and c2 is not None:
+                    raise SpecError(f"{path} is a grid axis and {other} sets it for {c2}: set it in one place "
+                                    f"(an axis {other} = [...], or the values in {path} for every {kind})")
+    scalars = sorted(((path, kind, comp, key, vals[0]) for path, kind, comp, key, vals, is_axis in checked
+                      if not is_axis), key=lambda s: s[2] is not None)
 
     # 4. the cartesian product, resolved per cell, with merging of identical cells
     cells: list[Cell] = []
