@@ -101,6 +101,10 @@ BAD_REPORTING.append(('[[figure]]\nname = "pol"\nkind = "policy"\nreplicate = "m
                       "figure[0].replicate = \"median\" needs kind = \"policy\" or \"trajectory\" and metric"))
 BAD_REPORTING.append(('[[figure]]\nname = "pol"\nkind = "policy"\nreplicate = "median"\nmetric = "rewrd"\n',
                       "figure 'pol': unknown metric 'rewrd' (did you mean 'reward'?)"))
+BAD_REPORTING.append(('[[paper]]\nclaim = "c"\nmetric = "reward"\nvalue = 1.0\nwhere = { "env.reward_timming" = "per_reading" }\n',
+                      "paper 'c': 'env.reward_timming' is not a grid column or setting (did you mean 'env.reward_timing'?)"))
+BAD_REPORTING.append(('[[compare]]\nlabel = "x"\na = { "learner.alpah" = 0.1 }\nb = { "learner.alpha" = 0.1 }\nmetrics = ["reward"]\n',
+                      "compare.a: 'learner.alpah' is not a grid column or setting (did you mean 'learner.alpha'?)"))
 BAD_REPORTING.append(('[[figure]]\nname = "pol"\nkind = "policy"\nreplicate = 16\n',
                       "figure 'pol': replicate = 16 is out of range: the experiment runs 16 replicate(s) a cell"))
 
@@ -108,7 +112,7 @@ BAD_REPORTING.append(('[[figure]]\nname = "pol"\nkind = "policy"\nreplicate = 16
 @pytest.mark.parametrize("extra,expected", BAD_REPORTING,
                          ids=["ratio", "compare-metrics", "compare-paper", "policy", "trajectory", "heatmap",
                               "replicate-word", "median-without-metric", "median-unknown-metric",
-                              "replicate-out-of-range"])
+                              "paper-where-typo", "compare-typo", "replicate-out-of-range"])
 def test_bad_reporting_is_caught_before_running(extra, expected, tmp_path, capsys):
     f = tmp_path / "bad.toml"
     f.write_text('[env]\nname = "bag_shake"\n[learner]\nname = "q_lambda"\n[trial]\nname = "episodic"\n' + extra)

@@ -475,6 +475,15 @@ def check_reporting(spec: ExperimentSpec, grid: Grid) -> None:
 
     reduce.validate_reporting([m["name"] for m in metric_records(grid)], spec.table, spec.claims, spec.compares,
                               spec.figures)
+    # the columns the selections name (a typo there was found only once every run was done)
+    for claim in spec.claims:
+        grid.select(claim.where, f"paper '{claim.claim}'")
+    for comp in spec.compares:
+        grid.select(comp.a, "compare.a")
+        grid.select(comp.b, "compare.b")
+    for fig in spec.figures:
+        if fig.where:
+            grid.select(fig.where, f"figure '{fig.name}'")
     for fig in spec.figures:
         if fig.kind in RUN_FIGURES:
             from hrljax.experiment.policy import check_run_figure
