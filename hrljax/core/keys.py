@@ -7,6 +7,14 @@ folded in from the episode key, so that adding a draw in one component never shi
 another's numbers, and two learners given the same run key (a paired comparison, see
 ``pair_over`` in the experiment spec) see the same environment noise episode by
 episode.
+
+Known overlaps (kept: removing them changes every result). ``stream(key, S)`` and
+``episode_key(key, e)`` are both ``fold_in``, so ``stream(run_key, INIT)`` is the key of
+episode 4; and under JAX's partitionable Threefry ``split(k, n)[i]`` is ``fold_in(k, i)``,
+so a component that splits its key into n parts gets the keys ``step_key`` gives steps
+0..n-1. Draws of other kinds or shapes from one key are other numbers, though not
+independent ones; the one place a review (2026-12-18) found where the same draw is made
+twice is the table-balancing camera (README, DQN section).
 """
 
 from __future__ import annotations

@@ -104,7 +104,7 @@ class MintTrial(Trial):
         missing = [h for h in LEARNER_HOOKS if not callable(getattr(learner, h, None))]
         if missing:
             raise SpecError(f"trial 'mint' needs a learner with MINT-RL's hooks ({', '.join(missing)} missing): "
-                            f"learner {learner.name!r} has none; use learner.name = 'mint'")
+                            f"learner {learner.name!r} lacks them; use learner.name = 'mint'")
         if not is_teachable(env):
             raise SpecError(f"trial 'mint' needs an environment a simulated human can see "
                             f"(teacher_view, subgoal_flags, set_state): env {env.name!r} is not one")
