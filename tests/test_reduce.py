@@ -127,7 +127,8 @@ def test_paired_matches_scipy_and_drops_incomplete_pairs():
     same = stats.paired([1.0, 2.0, 3.0], [1.0, 2.0, 3.0])
     assert (same.t_p, same.wilcoxon_p, same.mean_diff) == (1.0, 1.0, 0.0)
     shifted = stats.paired([2.0, 3.0, 4.0, 5.0, 6.0, 7.0], [1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
-    assert shifted.t_p == 0.0 and shifted.wilcoxon_p == pytest.approx(sps.wilcoxon([1.0] * 6).pvalue)
+    assert shifted.t == np.inf and shifted.wilcoxon_p == pytest.approx(sps.wilcoxon([1.0] * 6).pvalue)
+    assert shifted.t_p == shifted.wilcoxon_p == pytest.approx(2 / 2**6)  # not 0 from 6 pairs
     with pytest.raises(ValueError, match="matched one to one"):
         stats.paired([1.0, 2.0], [1.0])
 

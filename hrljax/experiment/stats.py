@@ -139,8 +139,9 @@ def paired(a, b) -> Paired:
     with warnings.catch_warnings():  # ties and zero differences: scipy warns, the p values stand
         warnings.simplefilter("ignore", (RuntimeWarning, UserWarning))
         wp = stats.wilcoxon(d).pvalue
-        if np.all(d == d[0]):  # one common non-zero difference: no spread, t is infinite
-            t, tp = float(np.copysign(np.inf, d[0])), 0.0
+        if np.all(d == d[0]):  # one common non-zero difference: no spread, t is infinite and its
+            # p of 0 would claim certainty from any n; the signed-rank test's exact p stands in
+            t, tp = float(np.copysign(np.inf, d[0])), float(wp)
         else:
             t, tp = stats.ttest_rel(a[keep], b[keep])
     return Paired(n, float(d.mean()), float(t), float(tp), float(wp))
