@@ -326,6 +326,21 @@ def test_an_interrupted_chunk_continues_from_its_last_checkpoint(tmp_path, monke
     pd.testing.assert_frame_equal(ref, read_runs(out))
 
 
+def test_resuming_a_folder_made_by_other_code_says_so(tmp_path):
+    import io
+    import json
+
+    from rich.console import Console
+
+    run(tmp_path, "r", tiny(experiment__replicates=2))
+    meta = tmp_path / "r" / "meta.json"
+    meta.write_text(json.dumps(dict(json.loads(meta.read_text()), git_commit="0123abc")))
+    log = io.StringIO()
+    run_experiment(load_spec(tiny(experiment__replicates=3)), RunOptions(out=tmp_path / "r"),
+                   console=Console(file=log, width=300))
+    assert "runs in" in log.getvalue() and "were made by commit(s) 0123abc" in log.getvalue()
+
+
 def test_checkpoints_are_refused_where_they_cannot_be_made(tmp_path):
     """Bad ``checkpoint_every`` values are named before anything compiles; one that does not
     divide the episodes checkpoints at the nearest divisor below it."""

@@ -306,6 +306,15 @@ class ResultStore:
         except OSError:
             pass
 
+    def earlier_commits(self) -> set[str]:
+        """The git commits of the sessions recorded in meta.json (none if it is missing)."""
+        try:
+            old = json.loads((self.out / META).read_text())
+        except (OSError, json.JSONDecodeError):
+            return set()
+        sessions = [old, *old.get("earlier", [])] if isinstance(old, dict) else []
+        return {str(s["git_commit"]) for s in sessions if isinstance(s, dict) and s.get("git_commit")}
+
     def write_meta(self, meta: dict[str, Any]) -> None:
         """Write this session's record. A folder run again (resumed, or finished and only
         reduced again) keeps the earlier sessions' records under ``earlier``, oldest first:

@@ -404,6 +404,11 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
     progress.log(f"{spec.name}: {len(grid.cells)} cell(s) x {grid.replicates} replicates = {grid.n_runs} runs "
                  f"in {len(grid.groups)} program(s) on {mesh.devices.size} {jax.default_backend()} device(s)"
                  + (f"; {result.skipped_runs} already done in {out}" if result.skipped_runs else ""))
+    if result.skipped_runs:
+        made_by = store.earlier_commits() - {environment["git_commit"]}
+        if made_by:
+            progress.log(f"  note: runs in {out} were made by commit(s) {', '.join(sorted(made_by))}; this is "
+                         f"{environment['git_commit']}: the folder will mix them (--fresh to start again)")
     started = time.time()
     with progress.bar(total) as bar:
         for group, todo, pieces in zip(grid.groups, todo_by_group, segments):
