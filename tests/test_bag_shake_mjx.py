@@ -246,6 +246,23 @@ def test_dropping_while_shaking_does_not_help_a_hanging_bag(dropped):
 
 
 # -- the CPU MuJoCo reference ----------------------------------------------------------
+def test_matches_cpu_mujoco_reference_at_other_masses():
+    """The reference follows a changed object and bag mass as MJX does (the C engine keeps a
+    simple body's mass matrix in dof_M0, which the reference must rewrite): the slip and the
+    pendulum after a few moves agree at 25 g objects and an 8 g bag."""
+    over = {"object_mass_g": 25.0, "bag_mass_g": 8.0}
+    p = batch_params(**over)
+    p_host = {k: float(over.get(k, v)) for k, v in DEFAULTS.items()}
+    th = (0.2, 0.5, 0.9, 1.4, 2.2)
+    _, state = _reset(noise(0.6, 1e3, th))
+    ref = BagShakeMujocoReference(p_host, 0.6, 1e3, np.asarray(th, np.float32))
+    for actions in shake([1] * B, 3, 3):
+        state, _, _ = act(state, actions, p)
+        ref.step(actions[0])
+        np.testing.assert_allclose(np.asarray(state.slip_mm)[0], ref.slip, rtol=0.05, atol=0.05)
+        np.testing.assert_allclose(np.asarray(state.qpos)[0], ref.d.qpos, atol=0.02)
+
+
 def test_matches_cpu_mujoco_reference_step_by_step():
     """Sixteen short episodes against :class:`BagShakeMujocoReference` (MuJoCo's C engine in
     float64, the bookkeeping rewritten in NumPy). The engines differ slightly in the

@@ -114,6 +114,10 @@ class BagShakeMujocoReference:
             m.body_pos[b] = [xy[0], xy[1], H - L]
             m.body_mass[b] = self.m_obj
             m.body_inertia[b] = 0.4 * self.m_obj * 0.006**2
+            # a body of slide joints only is "simple": the C engine takes its mass matrix
+            # from the compiled dof_M0, not body_mass, so a changed mass must be written
+            # there too (else it weighs the new mass with the old inertia)
+            m.dof_M0[[self._dof(f"obj{k}_{a}") for a in "xyz"]] = self.m_obj
             eq = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, f"hold{k}")
             m.eq_data[eq, 0:3] = 0
             m.eq_data[eq, 3:6] = [xy[0], xy[1], -L]

@@ -39,7 +39,7 @@ What is simulated, step by step (one step = one action = one point-to-point move
    and 0 before, as the CQ paper describes its learner ("At the end of the learning
    episode the robot agent receives a numerical reward", Sec. 3; "performs a high
    number of state-action transitions and only then evaluates its performance and
-   reward", Sec. 1); ``"per_reading"`` pays each step the part of Eq. 7 the scale read
+   reward", Sec. 6); ``"per_reading"`` pays each step the part of Eq. 7 the scale read
    during it (the knot paper's "the reward function is updated when a falling object
    event is detected", Sec. I). Either way an episode's rewards sum to R_n exactly.
 
