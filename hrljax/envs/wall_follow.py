@@ -6,9 +6,9 @@ T = 0.3 s, the command being an angular velocity in [-0.8, 0.8] rad/s. The comma
 ``n_actions`` evenly spaced angular velocities over that interval (the paper gives the
 range, not the resolution: nine values, 0.2 rad/s apart, is our reading). The robot is a
 disc of radius ``robot_radius_m`` (the 3DX is 45.5 x 38.1 cm; 0.25 m is our reading,
-between the half-width 0.19 m and the half-diagonal 0.30 m of that box, so the disc does not
-cover the corners: a 0.30 m disc would bump about 5 cm sooner), integrated exactly as a unicycle over each period
-(constant v and omega: an arc). A command that would bring the disc into a wall leaves the
+between the half-width 0.19 m and the half-diagonal 0.30 m of that box, so the disc does
+not cover the corners: a 0.30 m disc would bump about 5 cm sooner), integrated exactly as
+a unicycle over each period (constant v and omega: an arc). A command that would bring the disc into a wall leaves the
 robot where it was (the bumpers stop it) and counts as a bump; it can still turn.
 
 Sensors (Sec. VI): "541 laser readings - one reading every half degree in [-135, 135] deg

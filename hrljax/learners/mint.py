@@ -48,7 +48,8 @@ Readings of the paper, with reasons:
   <ACTIONS-ACCORDING-TO-Q-FUNCTION>". The two differ when a_pi came from A (probability
   1 - beta) or from exploration (epsilon = 1/sqrt(nu)): then the robot questions a
   suggestion for not being Q-optimal and does something that is not Q-optimal either (in
-  sorting with random box advice, 14 % of the accepted questionings of a 60-episode run).
+  sorting with random box advice, 14 % of the accepted questionings of 40 runs of 60
+  episodes).
   ``questioned_action = "proposal"`` (the default) is line 17; ``"q_greedy"`` executes a
   Q-best available action instead (uniform among ties).
 * Alg. 4 line 4 reads ``p1 <= 1 - beta``; we use ``<`` so that beta = 1 never follows A

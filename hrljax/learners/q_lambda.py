@@ -13,10 +13,10 @@ with ``Q(s', .) = 0`` when ``s'`` is terminal (the bag emptied). An episode that
 action horizon bootstraps like any other step (the horizon is a time limit, not a state
 of the task). Traces start at zero every episode: Fig. 3 initialises e = 0 once, before
 its episode loop, but a trace carried over would credit the last episode's pairs with the
-next one's rewards across the terminal state that ended it (Sutton and Barto's Watkins
-Q(lambda) resets it per episode, as we do; so does the NumPy reference). Exploration is the paper's footnote 5
-epsilon-greedy (a non-best action with probability epsilon), with epsilon = 0.1 for all
-but the last ``greedy_last`` = 5 episodes, which are greedy (Sec. 4.4).
+next one's rewards across the terminal state that ended it, so we read it per episode (as
+does the NumPy reference). Exploration is the paper's footnote 5 epsilon-greedy (a
+non-best action with probability epsilon), with epsilon = 0.1 for all but the last
+``greedy_last`` = 5 episodes, which are greedy (Sec. 4.4).
 
 Representation. ``e`` is held as a fixed-capacity set of (state-action, weight) slots
 rather than a dense |S|x|A| table: a visited pair adds 1 to its slot or takes the
