@@ -341,6 +341,12 @@ def test_resuming_a_folder_made_by_other_code_says_so(tmp_path):
     assert "runs in" in log.getvalue() and "were made by commit(s) 0123abc" in log.getvalue()
 
 
+def test_a_window_longer_than_the_runs_is_named_as_what_it_averages(tmp_path):
+    run(tmp_path, "r", tiny(table__last=10))  # runs of 6 episodes
+    text = (tmp_path / "r" / "summary.md").read_text()
+    assert "'last 6' is the mean over each run's last 6 episodes" in text and "last 10" not in text
+
+
 def test_checkpoints_are_refused_where_they_cannot_be_made(tmp_path):
     """Bad ``checkpoint_every`` values are named before anything compiles; one that does not
     divide the episodes checkpoints at the nearest divisor below it."""

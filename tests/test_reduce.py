@@ -167,6 +167,9 @@ def test_paired_values_are_matched_on_the_replicate():
     np.testing.assert_array_equal(_per_draw(ctx, two, [0, 2], rows["x"]), [50.5, 101.0, 3.0])
     ctx.cells[2]["key_id"] = 9
     np.testing.assert_array_equal(_per_draw(ctx, two, [0, 2], rows["x"]), [1.0, 2.0, 3.0, 100.0, 200.0])
+    # a folder still running: cell 3 has no runs yet, its pairs are missing, not an error
+    a, b = _by_replicate(ctx, prs, [(0, 1), (2, 3)], "x", censor=False)
+    np.testing.assert_array_equal(b, [10.0, np.nan, 30.0, np.nan, np.nan, np.nan])
 
 
 def test_paper_verdict_against_an_iqr_that_ends_at_never():

@@ -349,9 +349,10 @@ def _by_replicate(ctx: Context, prs: pd.DataFrame, cell_pairs: list[tuple[int, i
     x replicate table for all the pairs: a pooled comparison of a sweep matches hundreds."""
     cell, rep = prs["cell"].to_numpy(), prs["replicate"].to_numpy()
     x = _censored(prs, np.unique(cell), col, finite_only=False) if censor else prs[col].to_numpy(float)
-    table = np.full((cell.max() + 1, rep.max() + 1), np.nan)
-    table[cell, rep] = np.where(prs["nonfinite"].to_numpy(), np.nan, x)
     xs, ys = np.asarray(cell_pairs).T
+    # sized for the pairs' cells too: a folder still running may have none of a cell's runs
+    table = np.full((max(cell.max(), xs.max(), ys.max()) + 1, rep.max() + 1), np.nan)
+    table[cell, rep] = np.where(prs["nonfinite"].to_numpy(), np.nan, x)
     a, b = table[xs], table[ys]
     both = np.isfinite(a) & np.isfinite(b)
     _, draw = np.unique([ctx.cells[i]["key_id"] for i in xs], return_inverse=True)
@@ -535,6 +536,8 @@ def write_summary(out: Path, last: int | None = None) -> str:
             raise SpecError(f"--last {last}: must be between 1 and {rows}, the {ctx.row_label(rows)} "
                             f"each run of {out} has")
         ctx.table.last = last
+    elif len(runs):  # runs shorter than the window (a tiny --set trial.episodes): say what is averaged
+        ctx.table.last = min(ctx.table.last, int(runs["episode"].max()))
     prs = per_run_stats(ctx, runs)
     cells = cell_table(ctx, prs)
     claims = claim_table(ctx, prs)
