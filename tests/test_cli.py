@@ -268,3 +268,30 @@ def test_figures_made_with_changed_settings_name_them(tmp_path, monkeypatch):
         assert not any("with " in t for t in titles["plain", png]), titles["plain", png]
         assert any(t.endswith("\nwith env.max_actions=8, learner.gamma=0.8") for t in titles["changed", png]), \
             titles["changed", png]
+
+
+def test_a_paper_number_of_episodes_to_a_threshold_is_drawn(tmp_path, monkeypatch):
+    """A claim on a ``table.threshold`` (episodes to first reward, say) is drawn on the
+    figures of the threshold's metric: a vertical line at the paper's episode, its label."""
+    from matplotlib.figure import Figure
+
+    drawn = {}
+    save = Figure.savefig
+
+    def keep(fig, path, *a, **kw):
+        ax = fig.axes[0]
+        drawn[Path(path).name] = ([tuple(line.get_xdata()) for line in ax.get_lines()],
+                                  [t.get_text() for t in ax.texts])
+        return save(fig, path, *a, **kw)
+
+    monkeypatch.setattr(Figure, "savefig", keep)
+    f = tmp_path / "f.toml"
+    f.write_text('[experiment]\nreplicates = 2\n[env]\nname = "bag_shake"\nmax_actions = 10\n[learner]\n'
+                 'name = "q_lambda"\n[trial]\nname = "episodic"\nepisodes = 4\n'
+                 '[[table.threshold]]\nname = "first_reward"\nmetric = "reward"\nabove = 0.0\n'
+                 '[[paper]]\nclaim = "first reward"\nmetric = "first_reward"\nvalue = 3\n'
+                 '[[figure]]\nname = "rew"\nmetric = "reward"\n[[figure]]\nname = "dur"\nmetric = "duration_s"\n')
+    assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o")]) == 0
+    lines, texts = drawn["rew.png"]
+    assert (3, 3) in lines and "paper: 3 to first_reward" in texts
+    assert "paper: 3 to first_reward" not in drawn["dur.png"][1]  # another metric's figure: not there

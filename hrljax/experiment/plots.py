@@ -92,6 +92,25 @@ def draw_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: int, cells=N
         if targets:
             labels.append((claim.value, f"paper {claim.value:g} ({claim.window})"))
     stack_labels(ax, labels, n_ep)
+    draw_threshold_claims(ax, ctx, metric, colour, n_ep, shown)
+
+
+def draw_threshold_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: int, shown) -> None:
+    """The paper's episodes to a threshold of ``metric`` (a ``table.thresholds`` entry) as a
+    dotted vertical line at that episode in the colour of each cell it is about, its level as
+    a faint horizontal line, and "paper: N to NAME" beside it."""
+    thresholds = {t.name: t for t in ctx.table.thresholds if t.metric == metric}
+    for claim in ctx.claims:
+        t = thresholds.get(claim.stat)
+        if t is None or not 1 <= claim.value <= n_ep:
+            continue
+        targets = [c for c in ctx.select(claim.where, "paper") if shown is None or c["index"] in shown]
+        for c in targets:
+            ax.axvline(claim.value, color=colour[c["index"]], ls=":", lw=1.4)
+        if targets:
+            ax.axhline(t.value, color="grey", ls=":", lw=0.8)
+            ax.annotate(f"paper: {claim.value:g} to {t.name}", (claim.value, 1.0), xycoords=("data", "axes fraction"),
+                        xytext=(3, -3), textcoords="offset points", fontsize=7, ha="left", va="top", rotation=90)
 
 
 def stack_labels(ax, labels: list[tuple[float, str]], x: float, size: float = 7.0) -> None:
