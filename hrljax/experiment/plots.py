@@ -275,7 +275,7 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
         bottom = (0.1 + 0.17 * rows) / fig.get_figheight()  # the legend's rows (inches) below the axes
     rec, changed = ctx.record, settings_line(ctx)
     fig.suptitle(f"{rec['name']}: mean and 95 % band over {rec['replicates']} runs per cell "
-                 "(dashed: the paper's number over the episodes it refers to)" + changed, fontsize=10)
+                 "(dashed: the paper's number over the episodes it refers to; dotted: its episodes to a threshold)" + changed, fontsize=10)
     top = 0.95 - (0.25 / fig.get_figheight() if changed else 0.0)  # room for the title's second line
     fig.tight_layout(rect=(0, bottom, 1, top))
     fig.savefig(path or ctx.out / "curves.png", dpi=110)
