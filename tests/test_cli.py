@@ -34,6 +34,21 @@ BAD = [
 ]
 
 
+def saved_figures(monkeypatch, read):
+    """What ``read(fig)`` finds in each figure saved while the test runs, by file name."""
+    from matplotlib.figure import Figure
+
+    got = {}
+    save = Figure.savefig
+
+    def keep(fig, path, *a, **kw):
+        got[Path(path).name] = read(fig)
+        return save(fig, path, *a, **kw)
+
+    monkeypatch.setattr(Figure, "savefig", keep)
+    return got
+
+
 @pytest.mark.parametrize("extra,expected", BAD, ids=[" ".join(b[0]) for b in BAD])
 def test_bad_input_exits_2_with_a_message(extra, expected, capsys, tmp_path):
     code = main(["run", "q_lambda_bag_shake", "--quiet", "--out", str(tmp_path / "r"), *extra])
@@ -176,16 +191,7 @@ def test_table_rereads_the_last_columns_over_another_window(tmp_path, capsys):
 def test_a_heatmap_axis_may_be_a_setting_every_cell_shares(tmp_path, monkeypatch):
     """x = learner.alpha with alpha fixed: an axis of one value (it failed after running
     before); the paper's number stands in the square of the cell it is about."""
-    from matplotlib.figure import Figure
-
-    texts = {}
-    save = Figure.savefig
-
-    def keep_texts(fig, path, *a, **kw):
-        texts[Path(path).name] = [t.get_text() for ax in fig.axes for t in ax.texts]
-        return save(fig, path, *a, **kw)
-
-    monkeypatch.setattr(Figure, "savefig", keep_texts)
+    texts = saved_figures(monkeypatch, lambda fig: [t.get_text() for ax in fig.axes for t in ax.texts])
     f = tmp_path / "hm.toml"
     f.write_text('[experiment]\nreplicates = 2\n[env]\nname = "bag_shake"\nmax_actions = 10\n[learner]\n'
                  'name = "q_lambda"\ngamma = [0.5, 0.9]\n[trial]\nname = "episodic"\nepisodes = 3\n'
@@ -273,18 +279,8 @@ def test_figures_made_with_changed_settings_name_them(tmp_path, monkeypatch):
 def test_a_paper_number_of_episodes_to_a_threshold_is_drawn(tmp_path, monkeypatch):
     """A claim on a ``table.threshold`` (episodes to first reward, say) is drawn on the
     figures of the threshold's metric: a vertical line at the paper's episode, its label."""
-    from matplotlib.figure import Figure
-
-    drawn = {}
-    save = Figure.savefig
-
-    def keep(fig, path, *a, **kw):
-        ax = fig.axes[0]
-        drawn[Path(path).name] = ([tuple(line.get_xdata()) for line in ax.get_lines()],
-                                  [t.get_text() for t in ax.texts])
-        return save(fig, path, *a, **kw)
-
-    monkeypatch.setattr(Figure, "savefig", keep)
+    drawn = saved_figures(monkeypatch, lambda fig: ([tuple(line.get_xdata()) for line in fig.axes[0].get_lines()],
+                                                    [t.get_text() for t in fig.axes[0].texts]))
     f = tmp_path / "f.toml"
     f.write_text('[experiment]\nreplicates = 2\n[env]\nname = "bag_shake"\nmax_actions = 10\n[learner]\n'
                  'name = "q_lambda"\n[trial]\nname = "episodic"\nepisodes = 4\n'
