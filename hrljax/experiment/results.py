@@ -269,12 +269,13 @@ class ResultStore:
         return self.partial_dir / f"g{group_index:03d}-{runs_digest(cell_ids, replicates)}.npz"
 
     def partials(self, group_index: int) -> list[Partial]:
-        """The group's chunks in progress (runs and size only; :meth:`load_partial` reads the rest)."""
+        """The group's chunks in progress (runs, size and the episode they continue from;
+        :meth:`load_partial` reads the rest)."""
         found = []
         for path in sorted(self.partial_dir.glob(f"g{group_index:03d}-*.npz")):
             try:
                 with np.load(path) as z:
-                    found.append(Partial(path, z["cell_id"], z["replicate"], int(z["size"])))
+                    found.append(Partial(path, z["cell_id"], z["replicate"], int(z["size"]), int(z["next_episode"])))
             except (OSError, ValueError, KeyError):  # unreadable: it cannot be continued
                 path.unlink(missing_ok=True)
         return found

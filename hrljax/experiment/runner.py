@@ -316,6 +316,20 @@ def checkpoint_segments(group: Group, every: int | None):
     return pieces if pieces[2] < trial.static["episodes"] else None  # one piece: nothing to save early
 
 
+def check_partials(store: ResultStore, grid: Grid, segments) -> None:
+    """Before anything compiles: every chunk in progress can be continued by pieces of this
+    run's length (from a save at episode S, pieces of L with S % L != 0 would overrun the
+    trial), else a SpecError that keeps the chunk and says how to continue it."""
+    for group, pieces in zip(grid.groups, segments):
+        for partial in store.partials(group.index) if pieces else ():
+            if partial.next_episode % pieces[2]:
+                raise SpecError(
+                    f"experiment.checkpoint_every: the chunk in progress {partial.path} was saved at episode "
+                    f"{partial.next_episode}, which pieces of {pieces[2]} episodes cannot continue; rerun with "
+                    f"the checkpoint_every it was saved with (--checkpoint-every N, N dividing "
+                    f"{partial.next_episode}), or delete that file to start the chunk again")
+
+
 def resumable_partial(store: ResultStore, group: Group, todo: list[tuple[int, int]], n_dev: int, log,
                       max_chunk: int | None = None):
     """The group's chunk in progress that this run can continue (all its runs still to do,
@@ -347,12 +361,6 @@ def run_segments(program: Program, host_inputs, store: ResultStore, group_index:
     parts, start = [], 0
     if saved is not None:
         fits = [(a.shape, a.dtype) for a in saved.carry] == [(a.shape, a.dtype) for a in jax.tree.leaves(shapes)]
-        if fits and saved.next_episode % length:  # pieces of this length from there would overrun the trial
-            raise SpecError(
-                f"experiment.checkpoint_every: the chunk in progress {saved.path.name} was saved at episode "
-                f"{saved.next_episode}, which pieces of {length} episodes cannot continue; rerun with the "
-                "checkpoint_every it was saved with (--checkpoint-every N, N dividing "
-                f"{saved.next_episode}), or with --fresh to start again")
         if fits:
             carry = program.to_device(jax.tree.unflatten(jax.tree.structure(shapes), saved.carry))
             parts, start = [saved.metrics], saved.next_episode
@@ -390,6 +398,7 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
     out = Path(opts.out) if opts.out is not None else Path("results") / spec.name
     environment = environment_record()  # the code and machine as the run starts (the tree may change while it runs)
     store = ResultStore(out, grid, fresh=opts.fresh)
+    check_partials(store, grid, segments)
     mesh = device_mesh()
     progress = Progress(enabled=opts.progress, console=console)
     result = RunResult(out, grid)
