@@ -137,8 +137,6 @@ def cmd_run(args) -> int:
     if args.checkpoint_every is not None and args.checkpoint_every < 0:
         raise SpecError(f"--checkpoint-every {args.checkpoint_every}: must be 0 (never) or a number of episodes")
     spec = load_spec(args.experiment, overrides=args.set, replicates=args.seeds, seed=args.seed)
-    if args.out is not None and args.out.exists() and not args.out.is_dir():
-        raise SpecError(f"--out {args.out}: is a file, not a results folder")
     if args.distributed:
         import jax
 

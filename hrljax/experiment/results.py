@@ -176,6 +176,8 @@ class ResultStore:
 
     def __init__(self, out: Path, grid: Grid, fresh: bool = False):
         self.out = Path(out)
+        if self.out.exists() and not self.out.is_dir():
+            raise ResultsError(f"{self.out} is a file, not a results folder: use another --out")
         self.grid = grid
         self.runs_dir = self.out / RUNS
         self.done_dir = self.out / DONE

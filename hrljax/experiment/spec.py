@@ -203,8 +203,9 @@ def parse_value(text: str) -> Any:
         return text
 
 
-def apply_override(raw: dict, item: str) -> None:
-    """Apply one ``section.key=value`` (or ``section.component.key=value``) to ``raw``."""
+def apply_override(raw: dict, item: str) -> str:
+    """Apply one ``section.key=value`` (or ``section.component.key=value``) to ``raw``;
+    returns the dotted path it set."""
     if "=" not in item:
         raise SpecError(f"--set {item!r}: expected SECTION.SETTING=VALUE, e.g. learner.alpha=0.1")
     path, text = item.split("=", 1)
@@ -223,6 +224,7 @@ def apply_override(raw: dict, item: str) -> None:
         if not isinstance(node, dict):
             raise SpecError(f"--set {path}: {part} is a setting, not a component table")
     node[parts[-1]] = value
+    return ".".join(parts)
 
 
 # -- loading ----------------------------------------------------------------------------
@@ -244,10 +246,7 @@ def load_spec(name_or_path: str | Path | dict, overrides: list[str] | tuple = ()
         except tomllib.TOMLDecodeError as exc:
             raise SpecError(f"{path}: not valid TOML: {exc}") from None
         source = str(path)
-    for item in overrides:
-        apply_override(raw, item)
-    # experiment.replicates set on the command line is meant on every backend
-    replicates_set = any(item.split("=", 1)[0].strip() == "experiment.replicates" for item in overrides)
+    set_paths = {apply_override(raw, item) for item in overrides}
 
     unknown = [k for k in raw if k not in SECTIONS]
     if unknown:
@@ -266,7 +265,9 @@ def load_spec(name_or_path: str | Path | dict, overrides: list[str] | tuple = ()
                             f"allowed: {', '.join(EXPERIMENT_KEYS)}")
     default_name = Path(source).stem if source != "<python>" else "experiment"
     name = _str(exp.get("name", default_name), "experiment.name")
-    if replicates is None and not replicates_set and "replicates_cpu" in exp and _default_backend() == "cpu":
+    # experiment.replicates given with --set is meant on every backend
+    if (replicates is None and "experiment.replicates" not in set_paths and "replicates_cpu" in exp
+            and _default_backend() == "cpu"):
         reps = _int(exp["replicates_cpu"], "experiment.replicates_cpu", lo=1)
     else:
         reps = _int(replicates if replicates is not None else exp.get("replicates", 16),
