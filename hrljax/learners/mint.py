@@ -170,13 +170,16 @@ class Mint(Learner):
     def resolve(self, key, ls: MintState, obs, mask, a_pi, a_h, accepts, hp) -> Resolution:
         suggested = a_h >= 0
         a_h_safe = jnp.maximum(a_h, 0)
-        q_optimal = best_actions(ls.rl.q[obs], mask)[a_h_safe]  # line 12
+        q_best = best_actions(ls.rl.q[obs], mask)
+        q_optimal = q_best[a_h_safe]  # line 12
         endorsed = a_h == a_pi  # the human agrees with the robot's own proposal: nothing to question
-        questioned = suggested & ~endorsed & ~q_optimal & (jax.random.uniform(key) < ls.beta)  # lines 13-15
+        # one draw (draws.py): the questioning, then the Q-best pick (its first element is the
+        # scalar draw the questioning used before the pick existed, so the runs keep their numbers)
+        u = jax.random.uniform(key, (1 + q_best.shape[0],))
+        questioned = suggested & ~endorsed & ~q_optimal & (u[0] < ls.beta)  # lines 13-15
         overridden = questioned & accepts  # lines 16-17
         # line 17 runs a_pi; Secs. 3.5, 4.2 read as a Q-best action (module docstring)
-        q_best = best_actions(ls.rl.q[obs], mask)
-        a_q = draws.pick(jax.random.uniform(jax.random.fold_in(key, 1), q_best.shape), q_best)
+        a_q = draws.pick(u[1:], q_best)
         alternative = jnp.where(hp["questioned_action"] == Q_GREEDY, a_q, a_pi)
         action = jnp.where(overridden, alternative, jnp.where(suggested, a_h_safe, a_pi))  # lines 10, 17, 19, 21, 23
         return Resolution(action=action.astype(jnp.int32), executed=a_h != REJECT, questioned=questioned)
