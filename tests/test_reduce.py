@@ -143,25 +143,25 @@ def test_paired_values_are_matched_on_the_replicate():
                         "x": [1.0, 2.0, 3.0, 30.0, 10.0, 20.0], "t": [np.inf, 4.0, 2.0, 5.0, np.inf, 1.0],
                         "nonfinite": [False, False, False, False, False, True], "n_episodes": 6})
     a, b = _by_replicate(ctx, prs, [(0, 1)], "x", censor=False)
-    np.testing.assert_array_equal(a, [1.0, np.nan, 3.0])  # cell 1's replicate 1 was left out: no pair
-    np.testing.assert_array_equal(b, [10.0, np.nan, 30.0])
+    np.testing.assert_array_equal(a, [1.0, 3.0])  # cell 1's replicate 1 was left out: no pair
+    np.testing.assert_array_equal(b, [10.0, 30.0])
     a, b = _by_replicate(ctx, prs, [(0, 1)], "t", censor=True)  # never: one episode past the end
-    np.testing.assert_array_equal(a, [7.0, np.nan, 2.0])
-    np.testing.assert_array_equal(b, [7.0, np.nan, 5.0])
+    np.testing.assert_array_equal(a, [7.0, 2.0])
+    np.testing.assert_array_equal(b, [7.0, 5.0])
     # several pairs (a pooled comparison) of other draws: concatenated pair by pair; a
     # replicate that cell 2 did not run leaves its pair out
     more = pd.DataFrame({"cell": [2, 2, 3, 3, 3], "replicate": [0, 1, 0, 1, 2], "x": [100.0, 200.0, 7.0, 8.0, 9.0],
                          "t": 1.0, "nonfinite": False, "n_episodes": 6})
     two = pd.concat([prs, more], ignore_index=True)
     a, b = _by_replicate(ctx, two, [(0, 1), (2, 3)], "x", censor=False)
-    np.testing.assert_array_equal(a, [1.0, np.nan, 3.0, 100.0, 200.0, np.nan])
-    np.testing.assert_array_equal(b, [10.0, np.nan, 30.0, 7.0, 8.0, np.nan])
+    np.testing.assert_array_equal(a, [1.0, 3.0, 100.0, 200.0])
+    np.testing.assert_array_equal(b, [10.0, 30.0, 7.0, 8.0])
     # pairs that drew the same random numbers (one key_id: cells pooled over a pair_over
     # setting) are one draw: averaged per replicate, over the pairs present
     ctx.cells[2]["key_id"] = ctx.cells[3]["key_id"] = 5
     a, b = _by_replicate(ctx, two, [(0, 1), (2, 3)], "x", censor=False)
-    np.testing.assert_array_equal(a, [50.5, 200.0, 3.0])
-    np.testing.assert_array_equal(b, [8.5, 8.0, 30.0])
+    np.testing.assert_array_equal(a, [50.5, 3.0, 200.0])  # replicates 0, 2 (one pair), 1 (the other)
+    np.testing.assert_array_equal(b, [8.5, 30.0, 8.0])
     # and so are the runs of one side for the unpaired tests: cells 0 and 2 share key 5
     rows = two[two["cell"].isin([0, 2]) & ~two["nonfinite"]]
     np.testing.assert_array_equal(_per_draw(ctx, two, [0, 2], rows["x"]), [50.5, 101.0, 3.0])
@@ -169,7 +169,7 @@ def test_paired_values_are_matched_on_the_replicate():
     np.testing.assert_array_equal(_per_draw(ctx, two, [0, 2], rows["x"]), [1.0, 2.0, 3.0, 100.0, 200.0])
     # a folder still running: cell 3 has no runs yet, its pairs are missing, not an error
     a, b = _by_replicate(ctx, prs, [(0, 1), (2, 3)], "x", censor=False)
-    np.testing.assert_array_equal(b, [10.0, np.nan, 30.0, np.nan, np.nan, np.nan])
+    np.testing.assert_array_equal(b, [10.0, 30.0])
 
 
 def test_paper_verdict_against_an_iqr_that_ends_at_never():

@@ -298,9 +298,10 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                     a, b = (_censored(prs, ids, col) for ids in (ia, ib))
                 # the tests see one value per independent draw: runs of pooled cells that share
                 # their run keys (pair_over) are averaged, the means and counts stay per run
-                runs = stats.two_sample(a, b)
+                fa, fb = (np.asarray(x, float)[np.isfinite(np.asarray(x, float))] for x in (a, b))
                 ts = dataclasses.replace(stats.two_sample(_per_draw(ctx, prs, ia, a), _per_draw(ctx, prs, ib, b)),
-                                         mean_a=runs.mean_a, mean_b=runs.mean_b, n_a=runs.n_a, n_b=runs.n_b)
+                                         mean_a=float(fa.mean()) if len(fa) else np.nan,
+                                         mean_b=float(fb.mean()) if len(fb) else np.nan, n_a=len(fa), n_b=len(fb))
                 pt = stats.paired(*_by_replicate(ctx, prs, cell_pairs, col, censor=col == stat)) if (
                     matched and col in prs) else stats.Paired(0, np.nan, np.nan, np.nan, np.nan)
                 better = ctx.better(stat)
@@ -329,40 +330,50 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
     return table
 
 
+def _draw_of(ctx: Context, cells) -> np.ndarray:
+    """The random draws the runs of ``cells`` share: their key_id (a cell without a recorded
+    one, from a folder made before it was, stands alone under a label no key_id takes)."""
+    return np.array([c.get("key_id") if c.get("key_id") is not None else -1 - c["index"]
+                     for c in (ctx.cells[int(i)] for i in cells)], np.int64)
+
+
+def _mean_per_draw(draw, rep, **values) -> list[np.ndarray]:
+    """``values`` averaged over the runs of one draw (``draw``, ``rep``): runs of pooled cells
+    that differ only in ``pair_over`` settings drew the same random numbers, so they are one
+    independent sample, not several."""
+    frame = pd.DataFrame({"draw": draw, "rep": rep, **values})
+    means = frame.groupby(["draw", "rep"], sort=False)[list(values)].mean()
+    return [means[k].to_numpy() for k in values]
+
+
 def _per_draw(ctx: Context, prs: pd.DataFrame, cells, x):
-    """``x``, the values of the finite runs of ``cells`` in ``prs``'s order, averaged over the
-    runs that drew the same random numbers (the same cell ``key_id`` and replicate: cells
-    pooled over a ``pair_over`` setting); a cell without a recorded key_id stands alone."""
+    """``x``, the values of the finite runs of ``cells`` in ``prs``'s order, one per draw."""
     if not len(x):
         return x
     rows = prs[prs["cell"].isin(cells) & ~prs["nonfinite"]]
-    draw = [f"k{ctx.cells[c]['key_id']}" if ctx.cells[c].get("key_id") is not None else f"c{c}" for c in rows["cell"]]
-    frame = pd.DataFrame({"draw": draw, "rep": rows["replicate"].to_numpy(), "x": np.asarray(x, float)})
-    return frame.groupby(["draw", "rep"], sort=False)["x"].mean().to_numpy()
+    cell = rows["cell"].to_numpy()
+    order = np.unique(cell)
+    draw = _draw_of(ctx, order)[np.searchsorted(order, cell)]
+    return _mean_per_draw(draw, rows["replicate"].to_numpy(), x=np.asarray(x, float))[0]
 
 
 def _by_replicate(ctx: Context, prs: pd.DataFrame, cell_pairs: list[tuple[int, int]], col: str, censor: bool):
     """The values of ``col`` in the two cells of each pair, matched on the replicate (the
-    runs with the same run key); a run that was left out (non-finite) or not run leaves its
-    pair out (NaN). Pairs whose cells share a key_id drew the same random numbers, so they
-    are one independent draw: their values are averaged per key_id and replicate. One cell
-    x replicate table for all the pairs: a pooled comparison of a sweep matches hundreds."""
+    runs with the same run key), one pair of values per draw (pairs whose cells share a
+    key_id are averaged); a run that was left out (non-finite) or not run leaves its pair
+    out. One cell x replicate table for all the pairs: a pooled comparison of a sweep
+    matches hundreds."""
     cell, rep = prs["cell"].to_numpy(), prs["replicate"].to_numpy()
     x = _censored(prs, np.unique(cell), col, finite_only=False) if censor else prs[col].to_numpy(float)
     xs, ys = np.asarray(cell_pairs).T
     # sized for the pairs' cells too: a folder still running may have none of a cell's runs
     table = np.full((max(cell.max(), xs.max(), ys.max()) + 1, rep.max() + 1), np.nan)
     table[cell, rep] = np.where(prs["nonfinite"].to_numpy(), np.nan, x)
-    a, b = table[xs], table[ys]
+    a, b = table[xs].ravel(), table[ys].ravel()
     both = np.isfinite(a) & np.isfinite(b)
-    _, draw = np.unique([ctx.cells[i]["key_id"] for i in xs], return_inverse=True)
-    means = []
-    for v in (a, b):
-        total, count = np.zeros((draw.max() + 1, v.shape[1])), np.zeros((draw.max() + 1, v.shape[1]))
-        np.add.at(total, draw, np.where(both, v, 0.0))
-        np.add.at(count, draw, both)
-        means.append(np.where(count > 0, total / np.maximum(count, 1), np.nan).ravel())
-    return means
+    draw = np.repeat(_draw_of(ctx, xs), table.shape[1])  # the pair's cells share their key_id
+    rep = np.tile(np.arange(table.shape[1]), len(xs))
+    return _mean_per_draw(draw[both], rep[both], a=a[both], b=b[both])
 
 
 def _censored(prs: pd.DataFrame, cells: list[int], col: str, finite_only: bool = True) -> np.ndarray:
