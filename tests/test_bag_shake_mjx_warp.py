@@ -126,7 +126,7 @@ def test_a_run_is_the_same_in_another_batch_on_warp():
         np.testing.assert_allclose(alone[name], m[name][1], rtol=1e-5, err_msg=name)
 
 
-def test_warp_is_refused_without_the_package_or_with_several_devices(monkeypatch):
+def test_warp_is_refused_without_the_package_or_with_several_devices_or_mixed_releases(monkeypatch):
     real_find_spec = mjx_env.importlib.util.find_spec
     monkeypatch.setattr(mjx_env.importlib.util, "find_spec",
                         lambda name, *a: None if name == "warp" else real_find_spec(name, *a))
@@ -135,6 +135,12 @@ def test_warp_is_refused_without_the_package_or_with_several_devices(monkeypatch
     monkeypatch.undo()
     monkeypatch.setattr(mjx_env.jax, "device_count", lambda: 4)
     with pytest.raises(SpecError, match=r"runs on one device, and this process has 4"):
+        KinematicBagShake.build({"backend": "mjx", "mjx_impl": "warp"})
+    monkeypatch.undo()
+    from hrljax.experiment import results
+
+    monkeypatch.setattr(results, "installed_version", {"mujoco": "4.2.0", "mujoco-mjx": "4.1.0"}.get)
+    with pytest.raises(SpecError, match=r"mujoco and mujoco-mjx of one release.*mujoco 4.2.0 with mujoco-mjx 4.1.0"):
         KinematicBagShake.build({"backend": "mjx", "mjx_impl": "warp"})
 
 

@@ -327,7 +327,14 @@ def warp_physics(physics: mujoco.MjModel, n_objects: int, bags: int):
         raise SpecError(f"env.mjx_impl = 'warp' runs on one device, and this process has {jax.device_count()}: "
                         "make one visible (CUDA_VISIBLE_DEVICES=0) or leave env.mjx_impl at 'jax'")
     from hrljax.experiment.cache import configure_warp  # here: the engine imports the envs
+    from hrljax.experiment.results import installed_version
 
+    core, mjx_version = installed_version("mujoco"), installed_version("mujoco-mjx")
+    if core and mjx_version and core.split(".")[:2] != mjx_version.split(".")[:2]:
+        raise SpecError(f"env.mjx_impl = 'warp' needs mujoco and mujoco-mjx of one release (MuJoCo Warp reads "
+                        f"the model of its own), and this has mujoco {core} with mujoco-mjx {mjx_version}: "
+                        f"pip install 'mujoco=={mjx_version}' (or pip install -e '.[warp]'), or leave "
+                        "env.mjx_impl at 'jax'")
     configure_warp()
     try:
         from mujoco.mjx.third_party import mujoco_warp as mjw
