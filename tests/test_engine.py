@@ -8,6 +8,7 @@ import pytest
 
 from hrljax.core.errors import SpecError
 from hrljax.experiment.grid import resolve
+from hrljax.experiment.reduce import Context
 from hrljax.experiment.runner import RunOptions, run_experiment
 from hrljax.experiment.spec import load_spec
 from tests.helpers import read_runs, tiny
@@ -182,6 +183,21 @@ def test_more_replicates_reuse_finished_runs(tmp_path):
     assert r2.skipped_runs == 4
     full = run(tmp_path, "full", tiny(experiment__replicates=8))
     pd.testing.assert_frame_equal(read_runs(out)[METRICS], full[METRICS])
+
+
+def test_a_folder_read_for_fewer_replicates_shows_only_those(tmp_path):
+    """A folder once run with 8 replicates and then with 4 keeps all 8 on disk; the summary,
+    and ``Context.runs`` that the notebooks read, take the first 4: those of a 4-run folder."""
+    out = tmp_path / "res"
+    run_experiment(load_spec(tiny(experiment__replicates=8)), RunOptions(out=out, progress=False))
+    run_experiment(load_spec(tiny(experiment__replicates=4)), RunOptions(out=out, progress=False))
+    assert pd.read_parquet(out / "runs.parquet")["replicate"].nunique() == 8
+    cut = Context.load(out).runs()
+    assert sorted(cut["replicate"].unique()) == [0, 1, 2, 3]
+    four = run(tmp_path, "four", tiny(experiment__replicates=4))
+    cut = cut.sort_values(["cell_id", "replicate", "episode"]).reset_index(drop=True)
+    pd.testing.assert_frame_equal(cut[METRICS], four[METRICS])
+    assert pd.read_csv(out / "summary.csv")["runs"].tolist() == pd.read_csv(tmp_path / "four" / "summary.csv")["runs"].tolist()
 
 
 def test_large_batches_are_bitwise_invariant():

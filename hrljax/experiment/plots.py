@@ -95,10 +95,11 @@ def draw_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: int, cells=N
     draw_threshold_claims(ax, ctx, metric, colour, n_ep, shown)
 
 
-def draw_threshold_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: int, shown) -> None:
+def draw_threshold_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: int, shown, level: bool = True) -> None:
     """The paper's episodes to a threshold of ``metric`` (a ``table.thresholds`` entry) as a
     dotted vertical line at that episode in the colour of each cell it is about, its level as
-    a faint horizontal line, and "paper: N to NAME" beside it."""
+    a faint horizontal line (``level=False`` where the axes show another metric), and
+    "paper: N to NAME" beside it."""
     thresholds = {t.name: t for t in ctx.table.thresholds if t.metric == metric}
     for claim in ctx.claims:
         t = thresholds.get(claim.stat)
@@ -107,8 +108,9 @@ def draw_threshold_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: in
         targets = [c for c in ctx.select(claim.where, "paper") if shown is None or c["index"] in shown]
         for c in targets:
             ax.axvline(claim.value, color=colour[c["index"]], ls=":", lw=1.4)
-        if targets:
+        if targets and level:
             ax.axhline(t.value, color="grey", ls=":", lw=0.8)
+        if targets:
             ax.annotate(f"paper: {claim.value:g} to {t.name}", (claim.value, 1.0), xycoords=("data", "axes fraction"),
                         xytext=(3, -3), textcoords="offset points", fontsize=7, ha="left", va="top", rotation=90)
 

@@ -67,6 +67,14 @@ class Context:
     def cells(self) -> list[dict[str, Any]]:
         return self.record["cells"]
 
+    def runs(self, columns: list[str] | None = None) -> pd.DataFrame:
+        """The folder's runs as the summary reads them: the cells of spec.json (``cell``
+        numbered as there) and their first ``replicates`` runs; a folder once run with more
+        replicates or other cells keeps those runs on disk, and this leaves them out. For a
+        notebook: ``Context.load(folder).runs()`` rather than ``pandas.read_parquet``."""
+        cell_ids = {c["cell_id"]: c["index"] for c in self.cells}
+        return load_runs(self.out, cell_ids, self.record["replicates"], columns)
+
     @property
     def columns(self) -> list[str]:
         return self.record["columns"]
@@ -540,7 +548,7 @@ def write_summary(out: Path, last: int | None = None) -> str:
     of the paper numbers read over it) for this rewrite; spec.json keeps the experiment's."""
     ctx = Context.load(out)
     cell_ids = {c["cell_id"]: c["index"] for c in ctx.cells}
-    runs = load_runs(ctx.out, cell_ids, ctx.record["replicates"])
+    runs = ctx.runs()
     if last is not None:
         rows = int(runs["episode"].max()) if len(runs) else 0
         if not 1 <= last <= rows:
