@@ -202,6 +202,12 @@ def test_a_heatmap_axis_may_be_a_setting_every_cell_shares(tmp_path, monkeypatch
     assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o")]) == 0
     assert (tmp_path / "o" / "hm.png").stat().st_size > 5_000
     assert texts["hm.png"].count("paper 12.5") == 1 and len(texts["hm.png"]) == 3  # two cells' values and it
+    # the episodes to a threshold have no window: its paper number is marked whatever the figure's
+    f.write_text(f.read_text().replace('metric = "reward"\nwindow = "all"\nvalue = 12.5', 'metric = "r5"\nvalue = 2')
+                 .replace('kind = "heatmap"\nmetric = "reward"', 'kind = "heatmap"\nmetric = "r5"\nwindow = "last"')
+                 + '[[table.threshold]]\nname = "r5"\nmetric = "reward"\nat_least = 5.0\n')
+    assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "t")]) == 0
+    assert texts["hm.png"].count("paper 2") == 1
 
 
 def test_a_paper_number_for_several_cells_shows_each_cells_colour(tmp_path, monkeypatch):

@@ -189,14 +189,16 @@ def check_heatmap_axes(cell_settings: list[dict], fig_spec) -> None:
 
 
 def mark_claims(ax, ctx, fig_spec, table: pd.DataFrame, facet, keep: set[int]) -> None:
-    """The paper's numbers for the heatmap's metric and window, each framed in red with
-    "paper v" under ours in the squares of the cells its ``where`` selects."""
+    """The paper's numbers for the heatmap's metric and window (a threshold's episodes have
+    no window), each framed in red with "paper v" under ours in the squares of the cells its
+    ``where`` selects."""
     def position(values, v):
         hits = [i for i, u in enumerate(values) if u == v or str(u) == str(v)]
         return hits[0] if hits else None
 
+    thresholds = {t.name for t in ctx.table.thresholds}
     for claim in ctx.claims:
-        if claim.stat != fig_spec.metric or claim.window != fig_spec.window:
+        if claim.stat != fig_spec.metric or (claim.window != fig_spec.window and claim.stat not in thresholds):
             continue
         for c in ctx.select(claim.where, "paper"):
             st = c["settings"]
