@@ -33,6 +33,7 @@ LEARNER = 1
 ADVISOR = 2
 EVAL = 3
 INIT = 4
+EPISODE_END = 5  # a learner's end_episode, so that it never redraws what the advisor drew
 
 
 def cell_hash(settings: Mapping[str, Any]) -> int:

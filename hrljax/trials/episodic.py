@@ -30,7 +30,8 @@ a fixed number of episodes with the run's state between them, which the runner s
 (``experiment.checkpoint_every``), so a long run survives an interruption.
 
 Keys: episode ``e`` of a run uses ``fold_in(run_key, e)`` and from it the named streams
-of :mod:`hrljax.core.keys` (environment, learner, advisor), so episode ``e`` of two
+of :mod:`hrljax.core.keys` (environment, learner, advisor: ``begin_episode``, where CQ(lambda)
+asks; ``end_episode`` its own), so episode ``e`` of two
 learners run with the same run key sees the same environment noise.
 """
 
@@ -163,7 +164,7 @@ class EpisodicTrial(Trial):
             carry, _ = lax.scan(step, carry0, jnp.arange(horizon))
             _, _, _, lstate, _, ret, steps, sums, lasts = carry
             metrics = {"reward": ret, "steps": steps, **sums, **lasts}
-            lstate, extra = learner.end_episode(keys.stream(ekey, keys.ADVISOR), lstate, ctx, metrics, lp)
+            lstate, extra = learner.end_episode(keys.stream(ekey, keys.EPISODE_END), lstate, ctx, metrics, lp)
             return lstate, {**metrics, **extra}
 
         block = int(self.static["block"])

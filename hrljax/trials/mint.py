@@ -42,8 +42,8 @@ without subgoal rewards, so curves with and without subgoals compare), ``eval_re
 ``rejections_accepted``, ``state_changes`` (Eq. 5), the environment's metrics and the
 learner's (``beta``).
 
-Keys: episode e uses ``keys.episode_key(run_key, e)`` and its ENV, LEARNER, ADVISOR and
-EVAL streams; step t uses ``keys.step_key(stream, t)``; evaluation rollout i uses
+Keys: episode e uses ``keys.episode_key(run_key, e)`` and its ENV, LEARNER, ADVISOR,
+EPISODE_END (the learner's ``end_episode``) and EVAL streams; step t uses ``keys.step_key(stream, t)``; evaluation rollout i uses
 ``keys.episode_key(eval_key, i)`` and its ENV and LEARNER streams. Nothing depends on a
 position in a batch.
 """
@@ -177,7 +177,7 @@ class MintTrial(Trial):
             carry0 = (es, obs, ls, astate, jnp.bool_(True), sums, lasts)
             (_, _, ls, astate, _, sums, lasts), _ = lax.scan(step, carry0, jnp.arange(horizon))
             metrics = {**sums, **lasts}
-            ls, extra = learner.end_episode(a_key, ls, ctx, metrics, lp)  # Alg. 1 line 33
+            ls, extra = learner.end_episode(keys.stream(ekey, keys.EPISODE_END), ls, ctx, metrics, lp)  # Alg. 1 line 33
             ev_reward, ev_success = evaluate(keys.stream(ekey, keys.EVAL), ls, ep, lp)
             return ls, astate, {**metrics, **extra, "eval_reward": ev_reward, "eval_success": ev_success}
 
