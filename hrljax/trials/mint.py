@@ -43,9 +43,9 @@ without subgoal rewards, so curves with and without subgoals compare), ``eval_re
 learner's (``beta``).
 
 Keys: episode e uses ``keys.episode_key(run_key, e)`` and its ENV, LEARNER, ADVISOR,
-EPISODE_END (the learner's ``end_episode``) and EVAL streams; step t uses ``keys.step_key(stream, t)``; evaluation rollout i uses
-``keys.episode_key(eval_key, i)`` and its ENV and LEARNER streams. Nothing depends on a
-position in a batch.
+EPISODE_END (the learner's ``end_episode``) and EVAL streams; step t uses
+``keys.step_key(stream, t)``; evaluation rollout i uses ``keys.episode_key(eval_key, i)``
+and its ENV and LEARNER streams. Nothing depends on a position in a batch.
 """
 
 from __future__ import annotations
