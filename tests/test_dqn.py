@@ -20,6 +20,7 @@ from tests.helpers import assert_bad_settings_named, cli_run_small
 
 SMALL_NET = {"conv1": 4, "conv2": 6, "hidden": 12}
 GREY = {"image_size": "84x84", "colour": "grey"}
+CLIP = 0.4  # Eq. 7's threshold in the reference test: some of its steps' gradients above it, some below
 
 
 def params_of(env, learner, trial=None, **learner_over):
@@ -32,9 +33,9 @@ def test_updates_match_the_numpy_reference_step_by_step():
     not), terminal and bootstrapped targets, and target-network copies after episodes 2, 4."""
     env, learner = TableBalance({"image_size": "84x112", "colour": "rgb"}), DQN(SMALL_NET)
     ep = env.schema.leaves()
-    hp = learner.schema.leaves(alpha=0.05, gamma=0.8, clip=0.6, target_every=2)
+    hp = learner.schema.leaves(alpha=0.05, gamma=0.8, clip=CLIP, target_every=2)
     ls = learner.init(jax.random.key(1), env.spec, hp)
-    ref = DQNNumpy(jax.tree.map(np.asarray, ls.params), 0.05, 0.8, 0.6, 2)
+    ref = DQNNumpy(jax.tree.map(np.asarray, ls.params), 0.05, 0.8, CLIP, 2)
     update, step, reset = jax.jit(lambda s, t: learner.update(s, t, hp)), jax.jit(env.step), jax.jit(env.reset)
     rng = np.random.default_rng(0)
     key = jax.random.key(7)
@@ -51,8 +52,8 @@ def test_updates_match_the_numpy_reference_step_by_step():
             grad_norm = float(unclipped_grad_norm(learner, ls, tr, hp))
             ls = update(ls, tr)
             losses.append(ref.update(np.asarray(obs), action, float(reward), np.asarray(nobs), bool(done)))
-            clipped += grad_norm >= 0.6
-            unclipped += grad_norm < 0.6
+            clipped += grad_norm >= CLIP
+            unclipped += grad_norm < CLIP
             terminal += bool(done)
             bootstrapped += not bool(done)
             for name, layer in ref.params.items():
@@ -283,6 +284,77 @@ def test_the_policy_test_is_the_final_policy_on_fresh_probes():
     assert float(metrics["optimal"][-1]) == float(correct.all())
     p = np.asarray(metrics["precision"])
     assert p[0] == 0.0 and p[2] == p[1]  # no test before episode 2; held between tests
+
+
+def hand_run(env, learner, run_key, params, episodes, act_after_update):
+    """One run as a Python loop over the learner's and the table's functions, the next move
+    chosen after the update (the paper's loop, Fig. 5) or before it: (rewards, final state)."""
+    from hrljax.core import keys
+
+    ep, lp = params["env"], params["learner"]
+    ls = learner.init(keys.stream(run_key, keys.INIT), env.spec, lp)
+    rewards = []
+    for e in range(episodes):
+        ekey = keys.episode_key(run_key, e)
+        env_key, l_key = keys.stream(ekey, keys.ENV), keys.stream(ekey, keys.LEARNER)
+        ctx = EpisodeContext(jnp.int32(e), episodes)
+        ls = learner.begin_episode(None, ls, ctx, lp)
+        obs, es = env.reset(env_key, ep)
+        mask = env.action_mask(es, ep)
+        action, _ = learner.act(keys.step_key(l_key, 0), ls, obs, mask, lp)
+        total = 0.0
+        for t in range(env.max_steps):
+            nobs, es, reward, terminal, info = env.step(keys.step_key(env_key, t), es, action, ep)
+            total += float(reward)
+            chosen = learner.act(keys.step_key(l_key, t + 1), ls, nobs, mask, lp)
+            ls = learner.update(ls, Transition(obs, action, reward, nobs, terminal, info["truncated"], *chosen,
+                                               mask, jnp.bool_(True)), lp)
+            action = learner.act(keys.step_key(l_key, t + 1), ls, nobs, mask, lp)[0] if act_after_update else chosen[0]
+            obs = nobs
+            if bool(terminal | info["truncated"]):
+                break
+        ls, _ = learner.end_episode(None, ls, ctx, {}, lp)
+        rewards.append(total)
+    return np.array(rewards), ls
+
+
+def test_the_next_move_is_the_updated_networks():
+    """The episodic trial runs the paper's loop (Fig. 5): the image after a move goes to the
+    network that move's update made (``DQN.acts_after_update``), the same run as a Python
+    loop in that order; the loop that chooses first (what SARSA-style learners need) is
+    another run here, so the test can tell the two apart."""
+    env = TableBalance({**GREY, "max_steps": 3, "probes_per_state": 1})
+    learner, episodes = DQN(SMALL_NET), 8
+    trial = EpisodicTrial({"episodes": episodes, "eval_every": episodes, "block": 1})
+    params = params_of(env, learner, trial, epsilon=0.0, alpha=0.3)
+    run_key = jax.random.key(11)
+    metrics, ls = jax.jit(trial.make(env, learner, None, return_state=True))(run_key, params)
+    rewards, hand = hand_run(env, learner, run_key, params, episodes, act_after_update=True)
+    np.testing.assert_allclose(np.asarray(metrics["reward"]), rewards)
+    for a, b in zip(jax.tree.leaves(ls.params), jax.tree.leaves(hand.params)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-5)
+    first_rewards, first = hand_run(env, learner, run_key, params, episodes, act_after_update=False)
+    assert not all(np.allclose(np.asarray(a), np.asarray(b), rtol=1e-3, atol=1e-4)
+                   for a, b in zip(jax.tree.leaves(ls.params), jax.tree.leaves(first.params)))
+
+
+def test_no_image_of_an_episode_repeats_another():
+    """The reset image and the image after each move draw their own head pitch, light and
+    pixel noise: a move that leaves the table where it was gives another picture (with the
+    trial's keys, move 3's image once drew the reset image's nuisances, bit for bit)."""
+    from hrljax.core import keys
+
+    env = TableBalance({**GREY, "max_steps": 3})
+    ep = env.schema.leaves()
+    env_key = keys.stream(keys.episode_key(jax.random.key(2), 0), keys.ENV)
+    first, state = env.reset(env_key, ep)
+    images = [np.asarray(first)]
+    for t in range(3):
+        img, state, _, _, _ = env.step(keys.step_key(env_key, t), state, 2, ep)  # a_0: the hip stays
+        images.append(np.asarray(img))
+    for i in range(4):
+        for j in range(i):
+            assert np.abs(images[i] - images[j]).max() > 0.01, (i, j)
 
 
 def test_dqn_needs_images():

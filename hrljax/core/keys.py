@@ -13,8 +13,9 @@ Known overlaps (kept: removing them changes every result). ``stream(key, S)`` an
 episode 4; and under JAX's partitionable Threefry ``split(k, n)[i]`` is ``fold_in(k, i)``,
 so a component that splits its key into n parts gets the keys ``step_key`` gives steps
 0..n-1. Draws of other kinds or shapes from one key are other numbers, though not
-independent ones; the one place a review (2026-12-18) found where the same draw is made
-twice is the table-balancing camera (README, DQN section).
+independent ones; the one place a review (2026-12-18) found where the same draw was made
+twice, the table-balancing camera (a move's image and the reset image), draws from a
+:func:`tagged` key since 2026-12-19: a new draw should too where it could meet another.
 """
 
 from __future__ import annotations
@@ -65,3 +66,11 @@ def stream(key: jax.Array, stream_id: int) -> jax.Array:
 
 def step_key(key: jax.Array, step: jax.Array) -> jax.Array:
     return jax.random.fold_in(key, step)
+
+
+def tagged(key: jax.Array, tag: str) -> jax.Array:
+    """A sub-key of ``key`` named by ``tag``: ``fold_in`` with a large number hashed from it
+    (at least 2^30), which no ``split(key, n)`` or small-integer fold (a stream, an episode,
+    a step) of the same keys gives (module docstring: those overlap)."""
+    h = int.from_bytes(hashlib.sha256(tag.encode()).digest()[:4], "little")
+    return jax.random.fold_in(key, (h & 0x3FFFFFFF) | 0x40000000)

@@ -155,11 +155,18 @@ class Env(Component, abc.ABC):
 class Learner(Component):
     """A learner. One that consults a simulated human sets ``uses_advisor`` and gets the
     advisor object through ``bind``; the trial then also passes the advisor's dynamic
-    settings to every hook as ``hp["advisor"]``."""
+    settings to every hook as ``hp["advisor"]``.
+
+    The episodic trial picks the next action before ``update`` (``Transition.next_action``:
+    SARSA-style and trace-cutting learners need it). A learner whose update ignores it and
+    whose paper acts with the updated weights (the table-balancing DQN, Fig. 5) sets
+    ``acts_after_update``: the trial then updates first and picks the next action after,
+    with the same key, and ``next_action``/``next_greedy`` hold nothing meaningful."""
 
     kind = "learner"
     metrics: ClassVar[tuple[MetricSpec, ...]] = ()
     uses_advisor: ClassVar[bool] = False
+    acts_after_update: ClassVar[bool] = False
 
     def bind(self, advisor: "Advisor | None") -> "Learner":
         """This learner with ``advisor`` attached (learners without one ignore it)."""

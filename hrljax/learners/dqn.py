@@ -180,6 +180,7 @@ class DQN(Learner):
 
     name = "dqn"
     schema = dqn_schema()
+    acts_after_update = True  # Fig. 5: the next image goes to the network just updated
     summary = "DQN from camera images, online updates, target network (table-balancing paper, Eqs. 4-8)"
     metrics = (MetricSpec("loss", "episode", "mean of J (Eq. 5) over the episode's updates", "", -1),)
 

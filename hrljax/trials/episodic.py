@@ -148,9 +148,15 @@ class EpisodicTrial(Trial):
                 nobs, nes, reward, terminal, info = env.step(keys.step_key(env_key, t), es, action, ep)
                 truncated = info["truncated"]
                 nmask = env.action_mask(nes, ep)
-                naction, ngreedy = learner.act(keys.step_key(l_key, t + 1), lstate, nobs, nmask, lp)
-                tr = Transition(obs, action, reward, nobs, terminal, truncated, naction, ngreedy, nmask, active)
-                lstate = learner.update(lstate, tr, lp)
+                act_key = keys.step_key(l_key, t + 1)
+                if learner.acts_after_update:  # the next action from the updated weights (Learner)
+                    tr = Transition(obs, action, reward, nobs, terminal, truncated, action, jnp.bool_(True), nmask, active)
+                    lstate = learner.update(lstate, tr, lp)
+                    naction, _ = learner.act(act_key, lstate, nobs, nmask, lp)
+                else:
+                    naction, ngreedy = learner.act(act_key, lstate, nobs, nmask, lp)
+                    tr = Transition(obs, action, reward, nobs, terminal, truncated, naction, ngreedy, nmask, active)
+                    lstate = learner.update(lstate, tr, lp)
                 gate = active.astype(jnp.float32)
                 sums = {k: v + gate * info[k] for k, v in sums.items()}
                 lasts = {k: jnp.where(active, info[k], v) for k, v in lasts.items()}
