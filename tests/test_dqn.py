@@ -304,7 +304,7 @@ def hand_run(env, learner, run_key, params, episodes, act_after_update):
         action, _ = learner.act(keys.step_key(l_key, 0), ls, obs, mask, lp)
         total = 0.0
         for t in range(env.max_steps):
-            nobs, es, reward, terminal, info = env.step(keys.step_key(env_key, t), es, action, ep)
+            nobs, es, reward, terminal, info = env.step(keys.env_step_key(env_key, t), es, action, ep)
             total += float(reward)
             chosen = learner.act(keys.step_key(l_key, t + 1), ls, nobs, mask, lp)
             ls = learner.update(ls, Transition(obs, action, reward, nobs, terminal, info["truncated"], *chosen,
@@ -350,7 +350,7 @@ def test_no_image_of_an_episode_repeats_another():
     first, state = env.reset(env_key, ep)
     images = [np.asarray(first)]
     for t in range(3):
-        img, state, _, _, _ = env.step(keys.step_key(env_key, t), state, 2, ep)  # a_0: the hip stays
+        img, state, _, _, _ = env.step(keys.env_step_key(env_key, t), state, 2, ep)  # a_0: the hip stays
         images.append(np.asarray(img))
     for i in range(4):
         for j in range(i):

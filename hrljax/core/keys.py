@@ -14,8 +14,9 @@ episode 4; and under JAX's partitionable Threefry ``split(k, n)[i]`` is ``fold_i
 so a component that splits its key into n parts gets the keys ``step_key`` gives steps
 0..n-1. Draws of other kinds or shapes from one key are other numbers, though not
 independent ones; the one place a review (2026-12-18) found where the same draw was made
-twice, the table-balancing camera (a move's image and the reset image), draws from a
-:func:`tagged` key since 2026-12-19: a new draw should too where it could meet another.
+twice, the table-balancing camera (a move's image and the reset image), is gone since
+2026-12-19: the trials give ``env.step`` :func:`env_step_key`, off a :func:`tagged` branch;
+a new draw should use :func:`tagged` too where it could meet another.
 """
 
 from __future__ import annotations
@@ -37,10 +38,13 @@ INIT = 4
 EPISODE_END = 5  # a learner's end_episode, so that it never redraws what the advisor drew
 
 
+def _hash31(text: str) -> int:
+    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "little") & 0x7FFFFFFF
+
+
 def cell_hash(settings: Mapping[str, Any]) -> int:
     """A stable 31-bit identity of a cell from its settings (order-independent)."""
-    text = json.dumps({k: settings[k] for k in sorted(settings)}, sort_keys=True, default=repr)
-    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "little") & 0x7FFFFFFF
+    return _hash31(json.dumps({k: settings[k] for k in sorted(settings)}, sort_keys=True, default=repr))
 
 
 def run_key(seed, key_id, replicate) -> jax.Array:
@@ -68,9 +72,17 @@ def step_key(key: jax.Array, step: jax.Array) -> jax.Array:
     return jax.random.fold_in(key, step)
 
 
+def env_step_key(env_key: jax.Array, step: jax.Array) -> jax.Array:
+    """The key of an episode's ``env.step`` number ``step``: a step of a :func:`tagged`
+    branch of the episode's ENV key, not of that key itself, which ``env.reset`` gets and
+    may split (``split(env_key, n)[t]`` is ``step_key(env_key, t)``: the table's camera drew
+    move 3's image with the reset image's draws until 2026-12-19). Only envs whose steps draw
+    (the table) see the difference; the others ``del`` their step key."""
+    return step_key(tagged(env_key, "env.step"), step)
+
+
 def tagged(key: jax.Array, tag: str) -> jax.Array:
     """A sub-key of ``key`` named by ``tag``: ``fold_in`` with a large number hashed from it
     (at least 2^30), which no ``split(key, n)`` or small-integer fold (a stream, an episode,
     a step) of the same keys gives (module docstring: those overlap)."""
-    h = int.from_bytes(hashlib.sha256(tag.encode()).digest()[:4], "little")
-    return jax.random.fold_in(key, (h & 0x3FFFFFFF) | 0x40000000)
+    return jax.random.fold_in(key, _hash31(tag) | 0x40000000)

@@ -145,7 +145,7 @@ class EpisodicTrial(Trial):
 
             def step(carry, t):
                 es, obs, action, lstate, active, ret, steps, sums, lasts = carry
-                nobs, nes, reward, terminal, info = env.step(keys.step_key(env_key, t), es, action, ep)
+                nobs, nes, reward, terminal, info = env.step(keys.env_step_key(env_key, t), es, action, ep)
                 truncated = info["truncated"]
                 nmask = env.action_mask(nes, ep)
                 act_key = keys.step_key(l_key, t + 1)

@@ -141,7 +141,7 @@ class MintTrial(Trial):
                 advice, astate = advisor.advise(k_before, astate, BeforeAction(obs, a_pi, mask, view), ap)  # line 8
                 res = learner.resolve(k_resolve, ls, obs, mask, a_pi, advice.action, advice.accepts, lp)
                 a = res.action
-                nobs, nes, r, terminal, info = env.step(keys.step_key(env_key, t), es, a, ep)  # line 24
+                nobs, nes, r, terminal, info = env.step(keys.env_step_key(env_key, t), es, a, ep)  # line 24
                 r_sg = advisor.subgoal_reward(env.subgoal_flags(es, ep), env.subgoal_flags(nes, ep), ap)
                 response, astate = advisor.advise(
                     k_after, astate, AfterAction(obs, a, mask, view, r, r_sg, terminal), ap)  # line 26
@@ -191,7 +191,7 @@ class MintTrial(Trial):
                     es, obs, active, ret, success = carry
                     mask = env.action_mask(es, ep)
                     a, _ = learner.greedy_act(keys.step_key(pol_key, t), ls, obs, mask, lp, use_advice=use_advice)
-                    nobs, nes, r, terminal, info = env.step(keys.step_key(env_key, t), es, a, ep)
+                    nobs, nes, r, terminal, info = env.step(keys.env_step_key(env_key, t), es, a, ep)
                     ret = ret + jnp.where(active, r, 0.0)
                     success = jnp.where(active, info["success"], success)
                     es = tree_where(active, nes, es)

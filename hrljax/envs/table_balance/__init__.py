@@ -62,7 +62,6 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from hrljax.core import keys
 from hrljax.core.registry import register
 from hrljax.core.settings import Choice, Float, Int, Prob, Schema
 from hrljax.core.types import Env, EnvSpec, MetricSpec
@@ -203,11 +202,7 @@ class TableBalance(Env):
         truncated = (new.step >= self.max_steps) & ~balanced
         info = {"truncated": truncated, "balanced": balanced.astype(jnp.float32),
                 "tilt_deg": jnp.abs(tilt_deg).astype(jnp.float32)}
-        # the image's nuisances from a key of their own: the trial's step key of move t is
-        # fold_in(env_key, t), which is also split(env_key, 3)[t], the keys ``reset`` draws
-        # from, so drawn from the step key itself, move 3's image repeated the reset image's
-        image = self.observe(keys.tagged(key, "table_balance.step_image"), tilt, params)
-        return image, new, reward.astype(jnp.float32), balanced, info
+        return self.observe(key, tilt, params), new, reward.astype(jnp.float32), balanced, info
 
     # -- evaluation ------------------------------------------------------------------------
     def probes(self, key, params):
