@@ -106,13 +106,14 @@ def draw_threshold_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: in
         if t is None or not 1 <= claim.value <= n_ep:
             continue
         targets = [c for c in ctx.select(claim.where, "paper") if shown is None or c["index"] in shown]
+        if not targets:
+            continue
         for c in targets:
             ax.axvline(claim.value, color=colour[c["index"]], ls=":", lw=1.4)
-        if targets and level:
+        if level:
             ax.axhline(t.value, color="grey", ls=":", lw=0.8)
-        if targets:
-            ax.annotate(f"paper: {claim.value:g} to {t.name}", (claim.value, 1.0), xycoords=("data", "axes fraction"),
-                        xytext=(3, -3), textcoords="offset points", fontsize=7, ha="left", va="top", rotation=90)
+        ax.annotate(f"paper: {claim.value:g} to {t.name}", (claim.value, 1.0), xycoords=("data", "axes fraction"),
+                    xytext=(3, -3), textcoords="offset points", fontsize=7, ha="left", va="top", rotation=90)
 
 
 def stack_labels(ax, labels: list[tuple[float, str]], x: float, size: float = 7.0) -> None:
