@@ -31,7 +31,7 @@ def main():
     args = ap.parse_args()
     if args.label and len(args.label) != len(args.records):
         ap.error(f"--label given {len(args.label)} times for {len(args.records)} records: give one per record or none")
-    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    fig, ax = plt.subplots(figsize=(7.5, 4.2 + 0.5 * len(args.records)))
     for i, path in enumerate(args.records):
         with open(path) as f:
             rec = json.load(f)
@@ -41,7 +41,7 @@ def main():
         mjx_rate = [r["mjx"]["physics_steps_per_s"] for r in rows]
         cpu_rate = [r["cpu_mujoco"]["physics_steps_per_s"] for r in rows]
         threads = rows[0]["cpu_mujoco"]["threads"] if rows else 0
-        line, = ax.plot(bags, mjx_rate, "o-", label=f"MJX, {label} ({describe(rec['meta'])})")
+        line, = ax.plot(bags, mjx_rate, "o-", label=f"{label} ({describe(rec['meta'])})")
         ax.plot(bags, cpu_rate, "s--", color=line.get_color(), alpha=0.6,
                 label=f"CPU MuJoCo, {threads} threads, same host ({label})")
         ax.plot(bags, [10 * c for c in cpu_rate], ":", color=line.get_color(), alpha=0.6,
@@ -55,7 +55,7 @@ def main():
     ax.set_ylabel("physics steps per second")
     ax.set_title("Bag shaking on MJX against CPU MuJoCo (env step with knot and scale vs physics only)", fontsize=9)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=6.5, loc="upper left")
+    ax.legend(fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=1, frameon=False)  # below: no data hidden
     fig.tight_layout()
     fig.savefig(args.out, dpi=130)
     print(f"wrote {args.out}")
