@@ -28,8 +28,8 @@
 # 2026-12-14 on one H100, with the MJX numerics of that morning (two Newton iterations,
 # table friction): the benchmark 74 s, CQ vs Q on MJX as two programs
 # (cq_lambda_vs_q_lambda --set env.backend=mjx) 383 s, phase 2 190 s, phase 3 85 s.
-# 2026-12-19 on one H200, current defaults: phase 6 227 s, phase 10 464 s (its .warp pieces carried
-# in the two calls before it on the same warm machine; benchmarks/records/2026-12-19-h200/).
+# 2026-12-19 on one H200, current defaults: phase 6 227 s, phase 10 464 s (.warp1 carried with phase 6,
+# .warp2 with a short call, .warp3 with phase 10, on one warm machine; benchmarks/records/2026-12-19-h200/).
 set -u
 phase=${1:-1}; seeds=${2:-256}
 source benchmarks/gpu_setup.sh
