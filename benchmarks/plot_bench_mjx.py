@@ -28,7 +28,7 @@ def main():
     ap.add_argument("records", nargs="+", help="bench_mjx.json files")
     ap.add_argument("--label", action="append", default=[], help="one per record, in order")
     ap.add_argument("--out", required=True, help="PNG to write")
-    args = ap.parse_args()
+    args = ap.parse_intermixed_args()  # "REC --label A REC --label B", as the docstring shows
     if args.label and len(args.label) != len(args.records):
         ap.error(f"--label given {len(args.label)} times for {len(args.records)} records: give one per record or none")
     fig, ax = plt.subplots(figsize=(7.5, 4.2 + 0.5 * len(args.records)))
