@@ -25,6 +25,10 @@
 #            warp-lang is over the 64 MiB a call carries: benchmarks/warp_pieces.sh cuts it into
 #            .warp1/, .warp2/, ..., carried one per call on the same warm machine (they stay there),
 #            the last with this phase
+#   phase 11: phase 4's owed half in one call: the substep loop unrolled (mjx_unroll = 2, 4, 8; the
+#            same arithmetic, fewer loop iterations) against the default at 2000 bags, then CQ vs Q
+#            on MJX at 1000 replicates with the fastest if it beats the default by 5 %; then, in the
+#            time left, the kernels of one physics step by MJX function (benchmarks/mjx_kernels.py)
 # 2026-12-14 on one H100, with the MJX numerics of that morning (two Newton iterations,
 # table friction): the benchmark 74 s, CQ vs Q on MJX as two programs
 # (cq_lambda_vs_q_lambda --set env.backend=mjx) 383 s, phase 2 190 s, phase 3 85 s.
@@ -81,6 +85,13 @@ case "$phase" in
    # in the time left: the kernels of one physics step as this GPU's compiler emits them
    left=$((590 - SECONDS)); [ "$left" -gt 20 ] && XLA_FLAGS= run "$left" python3 benchmarks/mjx_kernels.py \
      --bags 2000 --out "$OUT/mjx_kernels.json" ;;
+11) variant default ""
+    for u in 2 4 8; do variant "unroll$u" "" --set mjx_unroll=$u; done
+    pick_fastest
+    [ -n "$HRLJAX_SETS" ] && cq_vs_q $((500 - SECONDS))
+    tar czf "$OUT/variants.tgz" -C /tmp var
+    left=$((590 - SECONDS)); [ "$left" -gt 20 ] && run "$left" python3 benchmarks/mjx_kernels.py --bags 2000 \
+      --out "$OUT/mjx_kernels.json" ;;
 10) python3 -c "import lzma, sys, tarfile; tarfile.open(fileobj=lzma.open(sys.stdin.buffer), mode='r|').extractall('/tmp/site')" \
      < <(cat .warp[0-9]/part-*) || { echo "warp-lang pieces missing or cut: $(ls -d .warp* 2>&1)"; exit 1; }
    python3 -c "import warp; print('warp-lang', warp.__version__)" >> "$OUT/device.txt" 2>&1

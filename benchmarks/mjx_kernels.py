@@ -9,7 +9,9 @@ library calls on that backend (fusions, custom calls, copies, sorts, scatters, n
 loops; not tuples, parameters, constants or bitcasts), grouped by the MJX stage their
 operations come from (``fwd_position``, ``solve``, ...; ``env`` for the knot, hazard,
 scale and servo reference around it; ``(no op_name)`` where XLA kept no source, as for
-the dots it rewrites). ``--dump`` keeps the compiled text.
+the dots it rewrites), and again by the MJX function that ``forward.py`` called for them
+(``smooth.kinematics``, ``constraint.make_constraint``, ``solver.solve``, ...), read from the
+stack frames XLA keeps with each instruction. ``--dump`` keeps the compiled text.
 
     python benchmarks/mjx_kernels.py --bags 2000 --out mjx_kernels.json
 """
@@ -67,6 +69,61 @@ def stage_of(line: str) -> str:
     return "step (other)" if "step" in scopes else "env"
 
 
+def numbered(lines: list[str], title: str) -> dict[int, str]:
+    """One of the numbered tables (``FileNames``, ``StackFrames``, ...) that head the compiled text."""
+    out = {}
+    if title in lines:
+        for line in lines[lines.index(title) + 1:]:
+            row = re.match(r"^(\d+) (.*)$", line)
+            if not row:
+                break
+            out[int(row.group(1))] = row.group(2)
+    return out
+
+
+def frame_callers(text: str):
+    """``frame id -> [(file, function), ...]``, innermost call first, from the compiled text's tables."""
+    lines = text.splitlines()
+    files = {k: v.strip('"').rsplit("/", 1)[-1] for k, v in numbered(lines, "FileNames").items()}
+    funcs = {k: v.strip('"') for k, v in numbered(lines, "FunctionNames").items()}
+    field = lambda v, name: int(re.search(name + r"=(\d+)", v).group(1))  # noqa: E731
+    locs = {k: (files[field(v, "file_name_id")], funcs[field(v, "function_name_id")])
+            for k, v in numbered(lines, "FileLocations").items()}
+    # a frame's parent_frame_id counts from 1 (0: no parent)
+    frames = {k: (field(v, "file_location_id"), field(v, "parent_frame_id") - 1)
+              for k, v in numbered(lines, "StackFrames").items()}
+
+    def chain(fid: int) -> list[tuple[str, str]]:
+        out = []
+        while fid in frames and len(out) < 1000:
+            loc, fid = frames[fid]
+            out.append(locs[loc])
+        return out
+    return chain
+
+
+def mjx_function(chain: list[tuple[str, str]]) -> str:
+    """The MJX function that ``forward.py`` called (``smooth.kinematics``), else the innermost caller."""
+    for callee, caller in zip(chain, chain[1:]):
+        if caller[0] == "forward.py" and callee[0] != "forward.py":
+            return f"{callee[0].removesuffix('.py')}.{callee[1].split('.')[0]}"
+    outer_forward = [f for f in chain if f[0] == "forward.py"]
+    if outer_forward:
+        return f"forward.{outer_forward[0][1]}"
+    return "env" if chain else "(no source)"
+
+
+def count_by_function(text: str, lines: list[str]) -> collections.Counter:
+    chain = frame_callers(text)
+    counts: collections.Counter = collections.Counter()
+    for line in lines:
+        instr = INSTR.match(line)
+        if instr and instr.group(2) not in NOT_KERNELS:
+            frame = re.search(r"stack_frame_id=(\d+)", line)
+            counts[mjx_function(chain(int(frame.group(1)))) if frame else "(no source)"] += 1
+    return counts
+
+
 def count_body(lines: list[str]) -> dict[str, collections.Counter]:
     by_stage: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
     for line in lines:
@@ -99,17 +156,20 @@ def main():
     comps = computations(text)
     body = physics_loop(comps)
     by_stage = count_body(comps[body])
+    by_function = count_by_function(text, comps[body])
     dev = jax.devices()[0]
     record = {
         "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}", "jax": jax.__version__, "bags": args.bags,
         "loop_body": body, "kernels": sum(sum(c.values()) for c in by_stage.values()),
         "by_stage": {s: dict(c.most_common()) for s, c in sorted(by_stage.items())},
+        "by_function": dict(by_function.most_common()),
     }
     Path(args.out).write_text(json.dumps(record, indent=1))
     print(f"{record['device']}, jax {jax.__version__}, {args.bags} bags: {record['kernels']} kernels and library "
           f"calls per physics step (loop body {body})")
     for stage, c in sorted(by_stage.items(), key=lambda kv: -sum(kv[1].values())):
         print(f"  {stage:18s} {sum(c.values()):4d}  " + ", ".join(f"{k} {v}" for k, v in c.most_common(6)))
+    print("by the MJX function forward.py called: " + ", ".join(f"{k} {v}" for k, v in by_function.most_common()))
 
 
 if __name__ == "__main__":
