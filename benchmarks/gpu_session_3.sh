@@ -88,8 +88,8 @@ case "$phase" in
 11) variant default ""
     for u in 2 4 8; do variant "unroll$u" "" --set mjx_unroll=$u; done
     pick_fastest
+    tar czf "$OUT/variants.tgz" -C /tmp var  # before CQ vs Q, which a short call may cut
     [ -n "$HRLJAX_SETS" ] && cq_vs_q $((500 - SECONDS))
-    tar czf "$OUT/variants.tgz" -C /tmp var
     left=$((590 - SECONDS)); [ "$left" -gt 20 ] && run "$left" python3 benchmarks/mjx_kernels.py --bags 2000 \
       --out "$OUT/mjx_kernels.json" ;;
 10) python3 -c "import lzma, sys, tarfile; tarfile.open(fileobj=lzma.open(sys.stdin.buffer), mode='r|').extractall('/tmp/site')" \
