@@ -103,7 +103,8 @@ def frame_callers(text: str):
 
 
 def mjx_function(chain: list[tuple[str, str]]) -> str:
-    """The MJX function that ``forward.py`` called (``smooth.kinematics``), else the innermost caller."""
+    """The MJX function that ``forward.py`` called (``smooth.kinematics``); ``forward.<name>`` for
+    forward.py's own operations; ``env`` for ours around the step; ``(no source)`` for none."""
     for callee, caller in zip(chain, chain[1:]):
         if caller[0] == "forward.py" and callee[0] != "forward.py":
             return f"{callee[0].removesuffix('.py')}.{callee[1].split('.')[0]}"

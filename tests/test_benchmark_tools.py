@@ -43,8 +43,9 @@ def test_kernels_are_traced_back_to_the_functions_that_made_them():
     for op, funcs in chains:
         here = [f for f in funcs if f in ("scaled_sine", "caller")]
         assert here == (["scaled_sine", "caller"] if op == "sine" else ["caller"]), (op, funcs)
-    # the grouping that the GPU record uses: forward.py's callee, else the innermost caller
+    # the grouping the record uses: the function forward.py called, else ours (env) or none
     assert mk.mjx_function([("smooth.py", "kinematics.<locals>.fn"), ("smooth.py", "kinematics"),
                             ("forward.py", "fwd_position"), ("forward.py", "step")]) == "smooth.kinematics"
+    assert mk.mjx_function([("forward.py", "_advance"), ("forward.py", "step")]) == "forward._advance"
     assert mk.mjx_function([("mjx.py", "substep")]) == "env"
     assert mk.mjx_function([]) == "(no source)"
