@@ -53,6 +53,10 @@ cq_vs_q() {  # LIMIT: CQ(lambda) vs Q(lambda) on MJX, 1000 replicates, one progr
   run "$1" python3 -m hrljax.cli run cq_lambda_vs_q_lambda_mjx --quiet \
     $(for s in ${HRLJAX_SETS:-}; do echo --set "env.$s"; done) --out gpu_results/cq_lambda_vs_q_lambda_mjx
 }
+kernels_in_time_left() {  # the kernels of one physics step as this GPU's compiler emits them (default flags)
+  local left=$((590 - SECONDS)); [ "$left" -gt 20 ] && XLA_FLAGS= run "$left" python3 benchmarks/mjx_kernels.py \
+    --bags 2000 --out "$OUT/mjx_kernels.json"
+}
 {
 case "$phase" in
 1) run 170 python3 benchmarks/bench_mjx.py --runs 1,1000,10000,32000 --repeats 1 --out "$OUT/bench_mjx.json"
@@ -82,16 +86,13 @@ case "$phase" in
    variant cmdbuf "$cmdbuf" --actions 20 --repeats 1  # as the benchmark measured the default
    pick_fastest
    cq_vs_q $((585 - SECONDS))
-   # in the time left: the kernels of one physics step as this GPU's compiler emits them
-   left=$((590 - SECONDS)); [ "$left" -gt 20 ] && XLA_FLAGS= run "$left" python3 benchmarks/mjx_kernels.py \
-     --bags 2000 --out "$OUT/mjx_kernels.json" ;;
+   kernels_in_time_left ;;
 11) variant default ""
     for u in 2 4 8; do variant "unroll$u" "" --set mjx_unroll=$u; done
     pick_fastest
     tar czf "$OUT/variants.tgz" -C /tmp var  # before CQ vs Q, which a short call may cut
     [ -n "$HRLJAX_SETS" ] && cq_vs_q $((500 - SECONDS))
-    left=$((590 - SECONDS)); [ "$left" -gt 20 ] && run "$left" python3 benchmarks/mjx_kernels.py --bags 2000 \
-      --out "$OUT/mjx_kernels.json" ;;
+    kernels_in_time_left ;;
 10) python3 -c "import lzma, sys, tarfile; tarfile.open(fileobj=lzma.open(sys.stdin.buffer), mode='r|').extractall('/tmp/site')" \
      < <(cat .warp[0-9]/part-*) || { echo "warp-lang pieces missing or cut: $(ls -d .warp* 2>&1)"; exit 1; }
    python3 -c "import warp; print('warp-lang', warp.__version__)" >> "$OUT/device.txt" 2>&1

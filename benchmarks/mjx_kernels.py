@@ -41,6 +41,7 @@ HEADER = re.compile(r"^(?:ENTRY )?%?([\w.\-]+) .*\{\s*$")
 INSTR = re.compile(r"^\s*(?:ROOT )?%?([\w.\-]+) = [^=]*? ([a-z][\w\-]*)\(")
 WHILE_BODY = re.compile(r"body=%?([\w.\-]+)")
 OP_NAME = re.compile(r'op_name="([^"]*)"')
+STACK_FRAME = re.compile(r"stack_frame_id=(\d+)")
 
 
 def computations(text: str) -> dict[str, list[str]]:
@@ -86,7 +87,9 @@ def frame_callers(text: str):
     lines = text.splitlines()
     files = {k: v.strip('"').rsplit("/", 1)[-1] for k, v in numbered(lines, "FileNames").items()}
     funcs = {k: v.strip('"') for k, v in numbered(lines, "FunctionNames").items()}
-    field = lambda v, name: int(re.search(name + r"=(\d+)", v).group(1))  # noqa: E731
+    def field(row: str, name: str) -> int:
+        return int(re.search(name + r"=(\d+)", row).group(1))
+
     locs = {k: (files[field(v, "file_name_id")], funcs[field(v, "function_name_id")])
             for k, v in numbered(lines, "FileLocations").items()}
     # a frame's parent_frame_id counts from 1 (0: no parent)
@@ -114,23 +117,27 @@ def mjx_function(chain: list[tuple[str, str]]) -> str:
     return "env" if chain else "(no source)"
 
 
-def count_by_function(text: str, lines: list[str]) -> collections.Counter:
-    chain = frame_callers(text)
-    counts: collections.Counter = collections.Counter()
+def kernels(lines: list[str]):
+    """``(opcode, line)`` of each instruction that is a kernel or library call."""
     for line in lines:
         instr = INSTR.match(line)
         if instr and instr.group(2) not in NOT_KERNELS:
-            frame = re.search(r"stack_frame_id=(\d+)", line)
-            counts[mjx_function(chain(int(frame.group(1)))) if frame else "(no source)"] += 1
+            yield instr.group(2), line
+
+
+def count_by_function(text: str, lines: list[str]) -> collections.Counter:
+    chain = frame_callers(text)
+    counts: collections.Counter = collections.Counter()
+    for _, line in kernels(lines):
+        frame = STACK_FRAME.search(line)
+        counts[mjx_function(chain(int(frame.group(1)))) if frame else "(no source)"] += 1
     return counts
 
 
 def count_body(lines: list[str]) -> dict[str, collections.Counter]:
     by_stage: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
-    for line in lines:
-        instr = INSTR.match(line)
-        if instr and instr.group(2) not in NOT_KERNELS:
-            by_stage[stage_of(line)][instr.group(2)] += 1
+    for opcode, line in kernels(lines):
+        by_stage[stage_of(line)][opcode] += 1
     return by_stage
 
 

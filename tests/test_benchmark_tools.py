@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import importlib.util
-import re
 from pathlib import Path
 
 import jax
@@ -35,7 +34,7 @@ def test_kernels_are_traced_back_to_the_functions_that_made_them():
     chain = mk.frame_callers(text)
     chains = []
     for line in text.splitlines():
-        frame = re.search(r"stack_frame_id=(\d+)", line)
+        frame = mk.STACK_FRAME.search(line)
         if frame and (" sine(" in line or " cosine(" in line):
             chains.append((line.split("(")[0].split()[-1], [f for _, f in chain(int(frame.group(1)))]))
     ops = {op for op, _ in chains}
