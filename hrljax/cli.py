@@ -5,7 +5,8 @@
     hrljax run q_lambda_bag_shake                run it (CPU: minutes), print the table
     hrljax run q_lambda_bag_shake --seeds 4096 --set learner.alpha=[0.02,0.05,0.1] --out results/qlam
     hrljax table results/qlam                    the table again, from disk
-    hrljax table results/qlam --last 50          ... its 'last' columns over the last 50 episodes
+    hrljax table results/qlam --last 50          ... its 'last' columns over the last 50 episodes (printed only;
+                                                 --write rewrites the folder's tables with them)
     hrljax bench q_lambda_bag_shake --runs 1,1000,10000
 
 Bad input (an unknown setting, a value out of range, a bad flag) prints one message
@@ -54,7 +55,10 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("results", type=Path, help="a results folder written by 'hrljax run'")
     t.add_argument("--last", type=int, default=None, metavar="N",
                    help="read the 'last' columns (and paper numbers over them) over each run's last N "
-                        "episodes or blocks instead of the experiment's table.last")
+                        "episodes or blocks instead of the experiment's table.last; only printed, the "
+                        "folder's tables are left as they are unless --write")
+    t.add_argument("--write", action="store_true",
+                   help="with --last: also rewrite the folder's tables and figures with that window")
 
     b = sub.add_parser("bench", help="agent-steps per second against a plain NumPy loop")
     b.add_argument("experiment", help="experiment name or .toml path (its first program is timed)")
@@ -166,7 +170,9 @@ def cmd_run(args) -> int:
 def cmd_table(args) -> int:
     from hrljax.experiment.reduce import write_summary
 
-    print(write_summary(args.results, last=args.last))
+    if args.write and args.last is None:
+        raise SpecError("--write: only with --last N (plain 'hrljax table DIR' always rewrites the tables)")
+    print(write_summary(args.results, last=args.last, write=args.last is None or args.write))
     return 0
 
 

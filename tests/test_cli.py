@@ -161,8 +161,9 @@ def test_table_of_a_missing_folder(tmp_path, capsys):
 
 def test_table_rereads_the_last_columns_over_another_window(tmp_path, capsys):
     """``hrljax table DIR --last N``: the 'last' columns become the mean of each run's last N
-    stored rows (here blocks of 2 episodes), the caption names the unit, spec.json keeps the
-    experiment's window, and N outside 1..rows is refused with the number of rows."""
+    stored rows (here blocks of 2 episodes), the caption names the unit, the folder's tables
+    are left as they are unless --write, spec.json keeps the experiment's window, and N
+    outside 1..rows (or --write without --last) is refused with what is allowed."""
     import json
 
     import pandas as pd
@@ -174,8 +175,14 @@ def test_table_rereads_the_last_columns_over_another_window(tmp_path, capsys):
     out = tmp_path / "res"
     run_experiment(load_spec(tiny(trial__block=2)), RunOptions(out=out, progress=False))  # 3 rows a run
     spec_before = (out / "spec.json").read_text()
+    tables_before = {name: (out / name).read_text() for name in ("summary.md", "summary.csv")}
     assert main(["table", str(out), "--last", "2"]) == 0
-    assert "'last 2' is the mean over each run's last 2 blocks of 2 episodes" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "'last 2' is the mean over each run's last 2 blocks of 2 episodes" in printed
+    assert {name: (out / name).read_text() for name in tables_before} == tables_before  # only printed
+    assert main(["table", str(out), "--last", "2", "--write"]) == 0
+    assert capsys.readouterr().out == printed
+    assert (out / "summary.md").read_text().strip() == printed.strip()
     runs = read_runs(out)
     want = runs[runs["episode"] >= 2].groupby("replicate")["duration_s"].mean().mean()
     got = pd.read_csv(out / "summary.csv").loc[0, "duration_s:last:mean"]
@@ -186,6 +193,8 @@ def test_table_rereads_the_last_columns_over_another_window(tmp_path, capsys):
         assert main(["table", str(out), "--last", bad]) == 2
         err = capsys.readouterr().err
         assert f"--last {bad}: must be between 1 and 3, the 3 blocks of 2 episodes" in err and "Traceback" not in err
+    assert main(["table", str(out), "--write"]) == 2
+    assert "--write: only with --last N" in capsys.readouterr().err
 
 
 def test_a_heatmap_axis_may_be_a_setting_every_cell_shares(tmp_path, monkeypatch):

@@ -541,11 +541,12 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
     return "\n".join(parts) + "\n"
 
 
-def write_summary(out: Path, last: int | None = None) -> str:
+def write_summary(out: Path, last: int | None = None, write: bool = True) -> str:
     """Recompute every table of a results folder from disk; returns the markdown.
 
     ``last`` replaces the experiment's ``table.last`` (the window of the 'last' columns and
-    of the paper numbers read over it) for this rewrite; spec.json keeps the experiment's."""
+    of the paper numbers read over it) for this reading; spec.json keeps the experiment's.
+    ``write=False`` only reads: the folder's tables and figures are left as they are."""
     ctx = Context.load(out)
     cell_ids = {c["cell_id"]: c["index"] for c in ctx.cells}
     runs = ctx.runs()
@@ -564,8 +565,10 @@ def write_summary(out: Path, last: int | None = None) -> str:
     for fig in ctx.figures:  # so that a figure selecting nothing is named in the summary too
         if fig.where:
             ctx.select(fig.where, f"figure '{fig.name}'")
-    cells.to_csv(ctx.out / "summary.csv", index=False)
     text = markdown(ctx, cells, claims, compares)
+    if not write:
+        return text
+    cells.to_csv(ctx.out / "summary.csv", index=False)
     atomic_write_text(ctx.out / "summary.md", text)
     if len(claims):
         claims.to_csv(ctx.out / "paper_vs_ours.csv", index=False)
