@@ -29,6 +29,8 @@
 #            same arithmetic, fewer loop iterations) against the default at 2000 bags, then CQ vs Q
 #            on MJX at 1000 replicates with the fastest if it beats the default by 5 %; then, in the
 #            time left, the kernels of one physics step by MJX function (benchmarks/mjx_kernels.py)
+#   phase 12: the CQ(lambda) advisor sweep at its GPU replicates (576 cells x 200 runs, kinematic; README,
+#            CQ(lambda)), then IT_bf wall following at 1000 robots in the time left (phase 7's first half)
 # 2026-12-14 on one H100, with the MJX numerics of that morning (two Newton iterations,
 # table friction): the benchmark 74 s, CQ vs Q on MJX as two programs
 # (cq_lambda_vs_q_lambda --set env.backend=mjx) 383 s, phase 2 190 s, phase 3 85 s.
@@ -93,6 +95,8 @@ case "$phase" in
     tar czf "$OUT/variants.tgz" -C /tmp var  # before CQ vs Q, which a short call may cut
     [ -n "$HRLJAX_SETS" ] && cq_vs_q $((500 - SECONDS))
     kernels_in_time_left ;;
+12) run 300 python3 -m hrljax.cli run cq_lambda_advisor_sweep --quiet --out gpu_results/cq_lambda_advisor_sweep
+    run $((585 - SECONDS)) python3 -m hrljax.cli run itbf_wall_following --quiet --out gpu_results/itbf_wall_following ;;
 10) python3 -c "import lzma, sys, tarfile; tarfile.open(fileobj=lzma.open(sys.stdin.buffer), mode='r|').extractall('/tmp/site')" \
      < <(cat .warp[0-9]/part-*) || { echo "warp-lang pieces missing or cut: $(ls -d .warp* 2>&1)"; exit 1; }
    python3 -c "import warp; print('warp-lang', warp.__version__)" >> "$OUT/device.txt" 2>&1
