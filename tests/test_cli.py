@@ -219,6 +219,24 @@ def test_a_heatmap_axis_may_be_a_setting_every_cell_shares(tmp_path, monkeypatch
     assert texts["hm.png"].count("paper 2") == 1
 
 
+def test_a_heatmap_of_one_value_everywhere_has_one_colour(tmp_path, monkeypatch):
+    """Every cell at the same value (an OPCR of 0 in every cell of a short run) is drawn in one
+    colour in every facet; with a scale of zero width the facets came out in two colours."""
+    import numpy as np
+
+    colours = saved_figures(monkeypatch, lambda fig: [im.to_rgba(im.get_array()) for ax in fig.axes
+                                                      for im in ax.get_images()])
+    f = tmp_path / "hm.toml"
+    f.write_text('[experiment]\nreplicates = 2\n[env]\nname = "bag_shake"\nmax_actions = 10\n[learner]\n'
+                 'name = "q_lambda"\ngamma = [0.5, 0.9]\n[trial]\nname = "episodic"\nepisodes = 3\n'
+                 '[[table.threshold]]\nname = "any"\nmetric = "reward"\nat_least = -1e9\n'
+                 '[[figure]]\nname = "hm"\nkind = "heatmap"\nmetric = "any"\nx = "learner.alpha"\n'
+                 'y = "env.max_actions"\nfacet = "learner.gamma"\n')
+    assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o")]) == 0
+    drawn = np.concatenate([c.reshape(-1, 4) for c in colours["hm.png"]])
+    assert len(colours["hm.png"]) == 2 and len(np.unique(drawn, axis=0)) == 1
+
+
 def test_a_paper_number_for_several_cells_shows_each_cells_colour(tmp_path, monkeypatch):
     """In curves.png a number whose ``where`` selects both cells is dashed in both cells'
     colours (drawn over each other, only the last cell's colour showed, as if the number
@@ -289,6 +307,25 @@ def test_figures_made_with_changed_settings_name_them(tmp_path, monkeypatch):
         assert not any("with " in t for t in titles["plain", png]), titles["plain", png]
         assert any(t.endswith("\nwith env.max_actions=8, learner.gamma=0.8") for t in titles["changed", png]), \
             titles["changed", png]
+
+
+def test_a_long_settings_line_is_wrapped_between_settings():
+    """Settings too long for one title line (a heatmap over a sliced grid) are broken between
+    settings into lines that fit, every setting kept; past the lines allowed, '...' ends it."""
+    from types import SimpleNamespace
+
+    from hrljax.experiment.plots import settings_line
+
+    sets = ["learner.alpha=0.005", "learner.gamma=[0.1,0.5,0.9]", "learner.epsilon=[0.0,0.1]",
+            "trial.episodes=4000", "env.image_size=84x84"]
+    ctx = SimpleNamespace(record={"overrides": sets})
+    text = settings_line(ctx, width=60, lines=3)
+    lines = text.split("\n")[1:]
+    assert text.startswith("\nwith ") and 1 < len(lines) <= 3 and all(len(line) <= 60 for line in lines)
+    assert " ".join(lines) == "with " + ", ".join(sets)  # broken only at the spaces between settings
+    cut = settings_line(ctx, width=60, lines=1).split("\n")[1:]
+    assert len(cut) == 1 and len(cut[0]) <= 60 and cut[0].endswith("...")
+    assert settings_line(SimpleNamespace(record={"overrides": []})) == ""
 
 
 def test_a_paper_number_of_episodes_to_a_threshold_is_drawn(tmp_path, monkeypatch):

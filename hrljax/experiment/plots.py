@@ -12,6 +12,8 @@ experiments and reuse :func:`episode_bands`.
 
 from __future__ import annotations
 
+import textwrap
+
 import matplotlib
 import numpy as np
 import pandas as pd
@@ -130,15 +132,19 @@ def stack_labels(ax, labels: list[tuple[float, str]], x: float, size: float = 7.
                     fontsize=size, ha="right", va="bottom")
 
 
-def settings_line(ctx) -> str:
-    """The settings a run changed from its experiment file (``--set``), as a line to add to a
+def settings_line(ctx, width: int = 120, lines: int = 1) -> str:
+    """The settings a run changed from its experiment file (``--set``), as text to add to a
     figure's title, or '' for none: a figure passed around without its ``spec.json`` still
-    says it was made with, e.g., ``env.mjx_impl=warp``."""
+    says it was made with, e.g., ``env.mjx_impl=warp``. At most ``lines`` lines of ``width``
+    characters, broken between settings where it can; what does not fit ends in '...'."""
     overrides = ctx.record.get("overrides") or []
     if not overrides:
         return ""
-    text = ", ".join(overrides)
-    return "\nwith " + (text if len(text) <= 120 else text[:117] + "...")
+    wrapped = textwrap.wrap("with " + ", ".join(overrides), width, break_on_hyphens=False)
+    if len(wrapped) > lines:
+        wrapped = wrapped[:lines]
+        wrapped[-1] = wrapped[-1][:width - 3] + "..."
+    return "".join("\n" + line for line in wrapped)
 
 
 def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
@@ -227,6 +233,9 @@ def heatmap(ctx, prs: pd.DataFrame, fig_spec, column: str) -> None:
     values = sub.groupby([c for c in (fig_spec.facet, fig_spec.y, fig_spec.x) if c])[column].mean()
     values = values.where(np.isfinite(values))  # a mean over runs that never reached a threshold: blank
     vmin, vmax = float(values.min()), float(values.max())
+    if vmin == vmax:  # one value everywhere (an OPCR of 0 in every cell): one colour, not a degenerate scale
+        pad = 0.05 * max(abs(vmin), 1.0)
+        vmin, vmax = vmin - pad, vmax + pad
     for ax, facet in zip(axes.flat, facets):
         part = values.loc[facet] if facet is not None else values
         table = part.unstack(fig_spec.x)
@@ -248,8 +257,9 @@ def heatmap(ctx, prs: pd.DataFrame, fig_spec, column: str) -> None:
     fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.85, label=f"{fig_spec.metric} ({fig_spec.window})")
     others = len(cells) // max(1, len(values))
     note = f", averaged over {others} cells of the other axes" if others > 1 else ""
+    fits = int(fig.get_figwidth() * 72 / (0.62 * 10))  # characters of a 10 pt line across the figure
     fig.suptitle((fig_spec.title or fig_spec.metric) + f": mean over runs ({ctx.record['replicates']} per cell{note})"
-                 + settings_line(ctx), fontsize=10)
+                 + settings_line(ctx, width=fits, lines=3), fontsize=10)
     fig.savefig(ctx.out / f"{fig_spec.name}.png", dpi=120)
 
 
