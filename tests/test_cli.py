@@ -314,17 +314,22 @@ def test_a_long_settings_line_is_wrapped_between_settings():
     settings into lines that fit, every setting kept; past the lines allowed, '...' ends it."""
     from types import SimpleNamespace
 
-    from hrljax.experiment.plots import settings_line
+    from matplotlib.figure import Figure
+
+    from hrljax.experiment.plots import line_width, settings_line
 
     sets = ["learner.alpha=0.005", "learner.gamma=[0.1,0.5,0.9]", "learner.epsilon=[0.0,0.1]",
             "trial.episodes=4000", "env.image_size=84x84"]
     ctx = SimpleNamespace(record={"overrides": sets})
-    text = settings_line(ctx, width=60, lines=3)
+    fig = Figure(figsize=(5.2, 3.6))  # the width of one panel of curves.png
+    width = line_width(fig, 10)
+    assert 50 < width < 70
+    text = settings_line(ctx, fig, 10, lines=3)
     lines = text.split("\n")[1:]
-    assert text.startswith("\nwith ") and 1 < len(lines) <= 3 and all(len(line) <= 60 for line in lines)
+    assert text.startswith("\nwith ") and 1 < len(lines) <= 3 and all(len(line) <= width for line in lines)
     assert " ".join(lines) == "with " + ", ".join(sets)  # broken only at the spaces between settings
-    cut = settings_line(ctx, width=60, lines=1).split("\n")[1:]
-    assert len(cut) == 1 and len(cut[0]) <= 60 and cut[0].endswith("...")
+    cut = settings_line(ctx, fig, 10, lines=1).split("\n")[1:]
+    assert len(cut) == 1 and len(cut[0]) <= width and cut[0].endswith("...")
     assert settings_line(SimpleNamespace(record={"overrides": []})) == ""
 
 

@@ -132,14 +132,21 @@ def stack_labels(ax, labels: list[tuple[float, str]], x: float, size: float = 7.
                     fontsize=size, ha="right", va="bottom")
 
 
-def settings_line(ctx, width: int = 120, lines: int = 1) -> str:
+def line_width(fig, fontsize: float) -> int:
+    """About how many characters of a ``fontsize`` pt title line fit across ``fig``."""
+    return int(fig.get_figwidth() * 72 / (0.62 * fontsize))
+
+
+def settings_line(ctx, fig=None, fontsize: float = 10, lines: int = 1) -> str:
     """The settings a run changed from its experiment file (``--set``), as text to add to a
     figure's title, or '' for none: a figure passed around without its ``spec.json`` still
-    says it was made with, e.g., ``env.mjx_impl=warp``. At most ``lines`` lines of ``width``
-    characters, broken between settings where it can; what does not fit ends in '...'."""
+    says it was made with, e.g., ``env.mjx_impl=warp``. At most ``lines`` lines as wide as
+    ``fig`` (120 characters where the figure is not at hand), broken between settings where
+    it can; what does not fit ends in '...'."""
     overrides = ctx.record.get("overrides") or []
     if not overrides:
         return ""
+    width = line_width(fig, fontsize) if fig is not None else 120
     wrapped = textwrap.wrap("with " + ", ".join(overrides), width, break_on_hyphens=False)
     if len(wrapped) > lines:
         wrapped = wrapped[:lines]
@@ -169,7 +176,7 @@ def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
     band = "+-1 s.d. over runs" if fig_spec.band == "sd" else "95 % band of the mean"
     smooth = f", exponentially smoothed ({fig_spec.smoothing:g})" if fig_spec.smoothing is not None else ""
     ax.set_title((fig_spec.title or fig_spec.metric) + f"\nmean and {band}{smooth}, "
-                 f"{ctx.record['replicates']} runs per cell" + settings_line(ctx), fontsize=9)
+                 f"{ctx.record['replicates']} runs per cell" + settings_line(ctx, fig, 9, lines=2), fontsize=9)
     ax.set_xlabel(fig_spec.xlabel)
     ax.set_ylabel(fig_spec.ylabel or fig_spec.metric)
     ax.grid(alpha=0.3)
@@ -257,9 +264,8 @@ def heatmap(ctx, prs: pd.DataFrame, fig_spec, column: str) -> None:
     fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.85, label=f"{fig_spec.metric} ({fig_spec.window})")
     others = len(cells) // max(1, len(values))
     note = f", averaged over {others} cells of the other axes" if others > 1 else ""
-    fits = int(fig.get_figwidth() * 72 / (0.62 * 10))  # characters of a 10 pt line across the figure
     fig.suptitle((fig_spec.title or fig_spec.metric) + f": mean over runs ({ctx.record['replicates']} per cell{note})"
-                 + settings_line(ctx, width=fits, lines=3), fontsize=10)
+                 + settings_line(ctx, fig, 10, lines=3), fontsize=10)
     fig.savefig(ctx.out / f"{fig_spec.name}.png", dpi=120)
 
 
@@ -288,9 +294,9 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
         fig.legend(handles, labels, loc="lower center", ncol=min(4, len(handles)), fontsize=8, frameon=False)
         rows = int(np.ceil(len(handles) / 4))
         bottom = (0.1 + 0.17 * rows) / fig.get_figheight()  # the legend's rows (inches) below the axes
-    rec, changed = ctx.record, settings_line(ctx)
+    rec, changed = ctx.record, settings_line(ctx, fig, 10, lines=2)
     fig.suptitle(f"{rec['name']}: mean and 95 % band over {rec['replicates']} runs per cell "
                  "(dashed: the paper's number over the episodes it refers to; dotted: its episodes to a threshold)" + changed, fontsize=10)
-    top = 0.95 - (0.25 / fig.get_figheight() if changed else 0.0)  # room for the title's second line
+    top = 0.95 - 0.25 * changed.count("\n") / fig.get_figheight()  # room for the title's settings lines
     fig.tight_layout(rect=(0, bottom, 1, top))
     fig.savefig(path or ctx.out / "curves.png", dpi=110)
