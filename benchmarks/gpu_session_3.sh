@@ -15,10 +15,10 @@
 #   phase 7: IT_bf wall following at its GPU replicates (1000 robots), then the four kinds of
 #            human (256 each) in the time left (REPRODUCE.md section 4)
 #   phase 8: DQN table balancing, Table 2 at the paper's size (3 policies x 20 runs x 50 000
-#            episodes, 128 x 170 RGB: one chunk of 60 runs, 150 000 sequential moves; its time
-#            on a GPU is not known, so it gets the whole call; its runs are saved every 5 000
-#            episodes, so rerunning the phase on the same warm machine continues a cut-off
-#            call) (REPRODUCE.md section 5)
+#            episodes, 128 x 170 RGB: one chunk of 60 runs, 150 000 sequential moves; about
+#            11 min on an H200, so two calls: its runs are saved every 5 000 episodes, and
+#            rerunning the phase on the same warm machine continues a cut-off call)
+#            (REPRODUCE.md section 5)
 #   phase 9: DQN Table 1 (six programs of 30 runs); a rerun continues what a cut-off call left
 #   phase 10: MuJoCo Warp (env.mjx_impl = warp): the benchmark beside CPU MuJoCo, then CQ vs Q on
 #            MJX at 1000 replicates, one program (issue 4's two targets on the other implementation).
@@ -36,6 +36,8 @@
 # (cq_lambda_vs_q_lambda --set env.backend=mjx) 383 s, phase 2 190 s, phase 3 85 s.
 # 2026-12-19 on one H200, current defaults: phase 6 227 s, phase 10 464 s (.warp1 carried with phase 6,
 # .warp2 with a short call, .warp3 with phase 10, on one warm machine; benchmarks/records/2026-12-19-h200/).
+# 2026-12-20 on one H200: phase 11 194 s, phase 12 392 s, phase 7's second half alone 304 s, phase 8
+# 566 s (cut after the save at 40 000 episodes) + 147 s continuing (benchmarks/records/2026-12-20-h200/).
 set -u
 phase=${1:-1}; seeds=${2:-256}
 source benchmarks/gpu_setup.sh
