@@ -309,6 +309,32 @@ def test_figures_made_with_changed_settings_name_them(tmp_path, monkeypatch):
             titles["changed", png]
 
 
+def title_gap_inches(fig) -> float:
+    """Inches between the bottom of ``fig``'s suptitle and the top of its highest panel
+    title (negative where they overlap)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()  # the layout as saved
+    renderer = canvas.get_renderer()
+    bottom = fig.get_suptitle() and fig._suptitle.get_window_extent(renderer).y0
+    top = max(ax.title.get_window_extent(renderer).y1 for ax in fig.axes if ax.get_title())
+    return (bottom - top) / fig.dpi
+
+
+@pytest.mark.parametrize("sets", [[], ["--set", "env.max_actions=8", "--set", "learner.gamma=0.8"]],
+                         ids=["one title line", "two with the settings"])
+def test_curves_panels_start_under_their_title(tmp_path, monkeypatch, sets):
+    """``curves.png``: the panels begin just under the figure's title, whatever its number
+    of lines; its layout had reserved the title's room twice, leaving an empty band."""
+    gaps = saved_figures(monkeypatch, title_gap_inches)
+    f = tmp_path / "f.toml"
+    f.write_text('[experiment]\nreplicates = 2\n[env]\nname = "bag_shake"\nmax_actions = 10\n[learner]\n'
+                 'name = "q_lambda"\n[trial]\nname = "episodic"\nepisodes = 3\n')
+    assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o"), *sets]) == 0
+    assert 0 < gaps["curves.png"] < 0.3, gaps
+
+
 def test_a_long_settings_line_is_wrapped_between_settings():
     """Settings too long for one title line (a heatmap over a sliced grid) are broken between
     settings into lines that fit, every setting kept; past the lines allowed, '...' ends it."""

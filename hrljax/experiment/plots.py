@@ -297,6 +297,5 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
     rec, changed = ctx.record, settings_line(ctx, fig, 10, lines=2)
     fig.suptitle(f"{rec['name']}: mean and 95 % band over {rec['replicates']} runs per cell "
                  "(dashed: the paper's number over the episodes it refers to; dotted: its episodes to a threshold)" + changed, fontsize=10)
-    top = 0.95 - 0.25 * changed.count("\n") / fig.get_figheight()  # room for the title's settings lines
-    fig.tight_layout(rect=(0, bottom, 1, top))
+    fig.tight_layout(rect=(0, bottom, 1, 1))  # tight_layout makes room for the suptitle, all its lines
     fig.savefig(path or ctx.out / "curves.png", dpi=110)
