@@ -108,5 +108,10 @@ case "$phase" in
      --out gpu_results/cq_lambda_vs_q_lambda_mjx_warp ;;
 esac
 } > "$log" 2>&1
-tar czf "$OUT/gpu_results_$phase.tgz" --exclude='runs.parquet' --exclude='done.parquet' --exclude='partial' gpu_results
+# runs.parquet comes back where it is small (DQN: a few MB, for `hrljax table --last 50`); the runs'
+# saved networks (partial/, about 1 GB for DQN Table 2) never fit what a call brings back
+for d in $(find gpu_results -name runs.parquet); do  # a folder of parts
+  [ "$(du -sm "$d" | cut -f1)" -gt 20 ] && echo "$d"; done > /tmp/big_parquets.txt
+tar czf "$OUT/gpu_results_$phase.tgz" --exclude-from=/tmp/big_parquets.txt --exclude='done.parquet' \
+  --exclude='partial' gpu_results
 grep -E "^== |^N=|x NumPy|results in|kernels and" "$log" | head -40
