@@ -311,15 +311,16 @@ def test_figures_made_with_changed_settings_name_them(tmp_path, monkeypatch):
 
 def title_gap_inches(fig) -> float:
     """Inches between the bottom of ``fig``'s suptitle and the top of its highest panel
-    title (negative where they overlap)."""
+    title (negative where they overlap; NaN where either is missing)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     canvas = FigureCanvasAgg(fig)
     canvas.draw()  # the layout as saved
     renderer = canvas.get_renderer()
-    bottom = fig.get_suptitle() and fig._suptitle.get_window_extent(renderer).y0
-    top = max(ax.title.get_window_extent(renderer).y1 for ax in fig.axes if ax.get_title())
-    return (bottom - top) / fig.dpi
+    tops = [ax.title.get_window_extent(renderer).y1 for ax in fig.axes if ax.get_title()]
+    if not fig.get_suptitle() or not tops:
+        return float("nan")  # fails any comparison
+    return (fig._suptitle.get_window_extent(renderer).y0 - max(tops)) / fig.dpi
 
 
 @pytest.mark.parametrize("sets", [[], ["--set", "env.max_actions=8", "--set", "learner.gamma=0.8"]],
