@@ -55,6 +55,15 @@ DONE = "done.parquet"
 SPEC = "spec.json"
 META = "meta.json"
 PARTIAL = "partial"
+TABLES = ("summary.csv", "summary.md", "problems.csv", "paper_vs_ours.csv", "significance.csv")
+
+
+def figure_files(record: dict) -> list[str]:
+    """The figures the reduction draws for a ``spec.json`` record: ``curves.png`` and one PNG
+    per ``[[figure]]``, so that ``--fresh`` removes exactly what an earlier run wrote and the
+    user's own files stay."""
+    figures = record.get("reporting", {}).get("figure", [])
+    return ["curves.png"] + [f"{f['name']}.png" for f in figures if isinstance(f, dict) and isinstance(f.get("name"), str)]
 
 
 def atomic_write(path: Path, write) -> None:
@@ -188,6 +197,9 @@ class ResultStore:
         if spec_path.exists():
             old = json.loads(spec_path.read_text())
             if old.get("identity") != identity:
+                kept = [*(self.out / DONE).glob("part-*.parquet"), *(self.out / PARTIAL).glob("*")]
+                if not fresh and not kept:
+                    fresh = True  # a run stopped before it saved anything (a bad --max-memory): nothing to lose
                 if not fresh:
                     raise ResultsError(
                         f"{self.out} holds results of a different experiment or different settings "
@@ -195,19 +207,24 @@ class ResultStore:
                         "use another --out, or --fresh to replace them"
                     )
             if fresh:
-                self.clear()
+                self.clear(old)
         elif fresh:
-            self.clear()
-        self.out.mkdir(parents=True, exist_ok=True)
+            self.clear({})
+        try:
+            self.out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ResultsError(f"--out {self.out}: cannot make the folder ({exc.strerror})") from None
         self.runs_dir.mkdir(exist_ok=True)
         self.done_dir.mkdir(exist_ok=True)
         atomic_write_text(spec_path, json.dumps(spec_record(grid), indent=1, default=repr))
         self._drop_orphans()
 
-    def clear(self) -> None:
+    def clear(self, old: dict) -> None:
+        """Remove what hrljax wrote here (``old``: the folder's previous spec.json record),
+        tables and figures included; other files are left."""
         for name in (RUNS, DONE, PARTIAL):
             shutil.rmtree(self.out / name, ignore_errors=True)
-        for name in ("summary.csv", "summary.md", "problems.csv", META):
+        for name in (*TABLES, META, *figure_files(old)):
             (self.out / name).unlink(missing_ok=True)
 
     def _drop_orphans(self) -> None:
