@@ -16,6 +16,7 @@ naming the setting and what is allowed, and exits with status 2.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 from pathlib import Path
@@ -133,21 +134,24 @@ def cmd_show(args) -> int:
 
 
 def cmd_run(args) -> int:
+    from hrljax.experiment.results import SPEC, figure_files
     from hrljax.experiment.runner import RunOptions, parse_memory, run_experiment
     from hrljax.experiment.spec import load_spec
 
     if args.seeds is not None and args.seeds < 1:
         raise SpecError(f"--seeds {args.seeds}: must be at least 1")
-    if args.checkpoint_every is not None and args.checkpoint_every < 0:
-        raise SpecError(f"--checkpoint-every {args.checkpoint_every}: must be 0 (never) or a number of episodes")
+    opts = RunOptions(out=args.out, chunk_size=args.chunk_size,
+                      max_memory=parse_memory(args.max_memory) if args.max_memory else None,
+                      fresh=args.fresh, progress=not args.quiet, checkpoint_every=args.checkpoint_every)
     spec = load_spec(args.experiment, overrides=args.set, replicates=args.seeds, seed=args.seed)
     if args.distributed:
         import jax
 
-        jax.distributed.initialize()
-    opts = RunOptions(out=args.out, chunk_size=args.chunk_size,
-                      max_memory=parse_memory(args.max_memory) if args.max_memory else None,
-                      fresh=args.fresh, progress=not args.quiet, checkpoint_every=args.checkpoint_every)
+        try:
+            jax.distributed.initialize()
+        except (ValueError, RuntimeError) as exc:  # no coordinator given or found
+            raise SpecError(f"--distributed: JAX could not join the processes ({exc}); run one process per "
+                            "host under a cluster manager JAX detects (SLURM, Open MPI, Kubernetes, a TPU pod)")
     console = _console()
     try:
         result = run_experiment(spec, opts, console=console)
@@ -161,7 +165,8 @@ def cmd_run(args) -> int:
     if result.nonfinite_runs:
         print(f"warning: {result.nonfinite_runs} run(s) produced NaN/inf; see {result.out / 'problems.csv'}",
               file=sys.stderr)
-    figures = sorted(p.name for p in result.out.glob("*.png"))
+    record = json.loads((result.out / SPEC).read_text())
+    figures = [name for name in figure_files(record) if (result.out / name).exists()]
     print(f"results in {result.out}/ (runs.parquet, summary.md, summary.csv, meta.json; figures: "
           f"{', '.join(figures) or 'none'})", file=sys.stderr)
     return 0
@@ -199,10 +204,15 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
     try:
-        return COMMANDS[args.command](args)
+        code = COMMANDS[args.command](args)
+        sys.stdout.flush()  # a closed pipe shows here, inside the handler below, not at exit
+        return code
     except HrljaxError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # `hrljax list | head`: the reader has gone; say nothing more
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
 
 
 if __name__ == "__main__":

@@ -31,6 +31,8 @@ BAD = [
     (["--set", 'experiment.pair_over=["env.reward_timng"]'], ["experiment.pair_over", "did you mean 'env.reward_timing'"]),
     (["--set", "learner.greedy_last=3000000000"], ["learner.greedy_last = 3000000000", "32-bit range"]),
     (["--set", "learner.q_init=1e39"], ["learner.q_init = 1e+39", "32-bit range"]),
+    (["--set", "table.last=100"], ["[table] is part of the experiment file's reporting", "hrljax table DIR --last N"]),
+    (["--distributed"], ["--distributed: JAX could not join the processes", "cluster manager"]),
 ]
 
 
@@ -58,7 +60,7 @@ def test_bad_input_exits_2_with_a_message(extra, expected, capsys, tmp_path):
         assert piece in err, f"{piece!r} not in {err!r}"
     assert "Traceback" not in err
     assert err.count("\n") <= 3  # one message, not traceback soup
-    assert not (tmp_path / "r").exists() or extra[0] in ("--chunk-size",)
+    assert not (tmp_path / "r").exists()  # refused before the folder is made
 
 
 def test_out_that_is_a_file_is_refused(tmp_path, capsys):
@@ -67,6 +69,62 @@ def test_out_that_is_a_file_is_refused(tmp_path, capsys):
     assert main(["run", "q_lambda_bag_shake", "--quiet", "--out", str(f)]) == 2
     err = capsys.readouterr().err
     assert "is a file, not a results folder" in err and "Traceback" not in err and f.read_text() == "mine"
+
+
+def test_an_out_that_cannot_be_made_is_one_line(tmp_path, capsys):
+    f = tmp_path / "notes.txt"
+    f.write_text("mine")
+    assert main(["run", "q_lambda_bag_shake", "--quiet", "--out", str(f / "sub")]) == 2
+    err = capsys.readouterr().err
+    assert f"--out {f / 'sub'}: cannot make the folder" in err and "Traceback" not in err
+
+
+TINY = ('[experiment]\nreplicates = 2\n[env]\nname = "bag_shake"\nmax_actions = 10\n[learner]\n'
+        'name = "q_lambda"\n[trial]\nname = "episodic"\nepisodes = 3\n')
+
+
+def test_fresh_removes_what_an_earlier_experiment_wrote_and_keeps_yours(tmp_path, capsys):
+    """``--fresh`` over another experiment's folder: its figures and tables go (they would
+    read as this run's), the user's own files stay, and the run names only its own figures."""
+    first, second = tmp_path / "first.toml", tmp_path / "second.toml"
+    first.write_text(TINY + '[[figure]]\nname = "dur"\nmetric = "duration_s"\n'
+                     '[[paper]]\nclaim = "c"\nmetric = "reward"\nwindow = "all"\nvalue = 1.0\n')
+    second.write_text(TINY.replace("max_actions = 10", "max_actions = 8"))
+    out = tmp_path / "o"
+    assert main(["run", str(first), "--quiet", "--out", str(out)]) == 0
+    assert {"dur.png", "paper_vs_ours.csv", "curves.png"} <= {p.name for p in out.iterdir()}
+    (out / "mine.png").write_bytes(b"not hrljax's")
+    capsys.readouterr()
+    assert main(["run", str(second), "--quiet", "--out", str(out), "--fresh"]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert "dur.png" not in names and "paper_vs_ours.csv" not in names
+    assert {"curves.png", "mine.png", "summary.md"} <= names
+    assert "figures: curves.png)" in capsys.readouterr().err
+
+
+def test_a_folder_whose_run_saved_nothing_takes_other_settings(tmp_path, capsys):
+    """A run refused after it wrote spec.json (a chunk over --max-memory) leaves no runs,
+    so the next command with other settings may use the folder without --fresh."""
+    out = tmp_path / "o"
+    assert main(["run", "q_lambda_bag_shake", "--quiet", "--out", str(out), "--seeds", "2", "--max-memory", "1KB",
+                 "--set", "trial.episodes=3"]) == 2
+    assert "more than the 0.000954 MiB budget" in capsys.readouterr().err and (out / "spec.json").exists()
+    assert main(["run", "q_lambda_bag_shake", "--quiet", "--out", str(out), "--seeds", "2",
+                 "--set", "trial.episodes=4"]) == 0
+
+
+def test_output_piped_into_head_ends_quietly():
+    """``hrljax list | head -1``: the reader closes the pipe early; no BrokenPipeError traceback."""
+    import subprocess
+    import sys
+
+    p = subprocess.Popen([sys.executable, "-m", "hrljax.cli", "list"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, bufsize=0)
+    assert p.stdout.read(10)  # the first few bytes, then the reader goes away
+    p.stdout.close()
+    err = p.stderr.read().decode()
+    p.wait(timeout=60)
+    assert "Traceback" not in err and "BrokenPipe" not in err, err
 
 
 def test_replicates_set_on_the_command_line_win_over_replicates_cpu():

@@ -62,6 +62,18 @@ class RunOptions:
     progress: bool = True
     checkpoint_every: int | None = None  # episodes; None: the experiment's; 0: no checkpoints
 
+    def __post_init__(self):
+        """Bad options are named here, before anything is written or compiled."""
+        if self.chunk_size is not None and self.chunk_size < 1:
+            raise SpecError(f"--chunk-size {self.chunk_size}: must be >= 1")
+        if self.checkpoint_every is not None and self.checkpoint_every < 0:
+            raise SpecError(f"--checkpoint-every {self.checkpoint_every}: must be 0 (never) or a number of episodes")
+
+
+def mib(n_bytes: float) -> str:
+    """A size for a message: 3 significant digits, so that a small budget does not read 0 MiB."""
+    return f"{n_bytes / 2**20:.3g} MiB"
+
 
 @dataclass
 class GroupTiming:
@@ -218,8 +230,6 @@ def wanted_chunk(total: int, n_dev: int, chunk_size: int | None, platform: str =
     its progress shows and an interruption loses little); never more than the env's
     ``max_chunk`` (:attr:`Env.max_runs_per_program`)."""
     if chunk_size is not None:
-        if chunk_size < 1:
-            raise SpecError(f"--chunk-size {chunk_size}: must be >= 1")
         if max_chunk is not None and chunk_size > max_chunk:
             raise SpecError(f"--chunk-size {chunk_size}: this experiment's env steps at most {max_chunk} runs "
                             f"in one program (an env setting sets it); allowed: 1 to {max_chunk}")
@@ -285,17 +295,17 @@ def plan_chunk(program: Program, inputs: Inputs, opts: RunOptions, log, min_chun
         if per_device is None or per_device <= budget or fixed or size <= n_dev:
             break
         shrink = max(n_dev, (int(size * budget / per_device * 0.9) // n_dev) * n_dev)
-        log(f"  a chunk of {size} runs needs {per_device / 2**20:.0f} MiB per device, over the "
-            f"{budget / 2**20:.0f} MiB budget: trying {shrink}")
+        log(f"  a chunk of {size} runs needs {mib(per_device)} per device, over the "
+            f"{mib(budget)} budget: trying {shrink}")
         size = shrink
     if per_device is not None and per_device > budget:
         if fixed:
-            log(f"  warning: a chunk of {size} runs needs {per_device / 2**20:.0f} MiB per device, more "
-                f"than the {budget / 2**20:.0f} MiB budget")
+            log(f"  warning: a chunk of {size} runs needs {mib(per_device)} per device, more "
+                f"than the {mib(budget)} budget")
         else:
             raise SpecError(
-                f"one chunk of {size} runs needs {per_device / 2**20:.0f} MiB per device, more than the "
-                f"{budget / 2**20:.0f} MiB budget; raise --max-memory or use a smaller experiment"
+                f"one chunk of {size} runs needs {mib(per_device)} per device, more than the "
+                f"{mib(budget)} budget; raise --max-memory or use a smaller experiment"
             )
     program.compiled, program.chunk = compiled, size
     return size, per_device, time.perf_counter() - t0

@@ -213,10 +213,14 @@ def apply_override(raw: dict, item: str) -> str:
     if len(parts) not in (2, 3) or not all(parts):
         raise SpecError(f"--set {item!r}: expected SECTION.SETTING=VALUE or SECTION.COMPONENT.SETTING=VALUE")
     section = parts[0]
-    if section not in ("experiment", *COMPONENT_KINDS):
-        allowed = ", ".join(("experiment", *COMPONENT_KINDS))
-        raise SpecError(f"--set {path}: unknown section '{section}'{did_you_mean(section, SECTIONS)}; "
-                        f"settable sections: {allowed}")
+    settable = ("experiment", *COMPONENT_KINDS)
+    if section in SECTIONS and section not in settable:
+        hint = "; to read another window of a results folder: hrljax table DIR --last N" if section == "table" else ""
+        raise SpecError(f"--set {path}: [{section}] is part of the experiment file's reporting, not settable "
+                        f"with --set (settable sections: {', '.join(settable)}){hint}")
+    if section not in settable:
+        raise SpecError(f"--set {path}: unknown section '{section}'{did_you_mean(section, settable)}; "
+                        f"settable sections: {', '.join(settable)}")
     value = parse_value(text.strip())
     node = raw.setdefault(section, {})
     for part in parts[1:-1]:

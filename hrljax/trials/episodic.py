@@ -64,8 +64,9 @@ PROBE_METRICS = (
 class EpisodicTrial(Trial):
     name = "episodic"
     schema = Schema((
-        Int("episodes", 50, lo=1, hi=1_000_000, static=True, source="CQ paper Sec. 4.4",
-            doc="learning episodes per run (the papers' M = 50)"),
+        Int("episodes", 50, lo=1, hi=1_000_000, static=True, source="CQ paper Sec. 4.4 (the default)",
+            doc="learning episodes per run (default: the bag-shaking papers' M = 50; the table-balancing "
+                "experiments set the paper's 50 000)"),
         Int("block", 1, lo=1, hi=1_000_000, static=True, keyed=False,
             source="table-balancing paper Figs. 7-9 (losses averaged per 100 episodes)",
             doc="episodes stored as one row: their mean (a policy test: its last value); episodes must be a multiple"),
