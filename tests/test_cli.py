@@ -394,6 +394,23 @@ def test_curves_panels_start_under_their_title(tmp_path, monkeypatch, sets):
     assert 0 < gaps["curves.png"] < 0.3, gaps
 
 
+@pytest.mark.parametrize("n", [3, 12, 30])
+def test_every_cell_of_a_figure_has_its_own_colour_and_the_legend_fits(n):
+    """Past the 10 colours of matplotlib's cycle, cells 10 and 0 had shared one; and a legend
+    of 12 long labels in 4 columns ran off both edges of curves.png."""
+    from matplotlib.figure import Figure
+
+    from hrljax.experiment.plots import cell_colours, legend_columns, line_width
+
+    cells = [{"index": 100 + i} for i in range(n)]
+    assert len(set(cell_colours(cells).values())) == n
+    fig = Figure(figsize=(15.6, 7.2))  # curves.png of three panels a row
+    labels = [f"condition=random box feedback, no self-confidence, trial.eval_policy=shared {i}" for i in range(n)]
+    ncol = legend_columns(fig, labels)
+    assert 1 <= ncol < 4 and ncol * (len(labels[0]) + 6) <= line_width(fig, 8)
+    assert legend_columns(fig, ["a=1", "a=2", "a=3"]) == 3
+
+
 def test_a_long_settings_line_is_wrapped_between_settings():
     """Settings too long for one title line (a heatmap over a sliced grid) are broken between
     settings into lines that fit, every setting kept; past the lines allowed, '...' ends it."""

@@ -17,6 +17,7 @@ import textwrap
 import matplotlib
 import numpy as np
 import pandas as pd
+from matplotlib.colors import to_hex
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
@@ -52,8 +53,20 @@ def episode_bands(runs: pd.DataFrame, metric: str, smoothing: float | None = Non
 
 
 def cell_colours(cells) -> dict[int, str]:
+    """A distinct colour per cell: the default cycle for up to 10, tab20 for up to 20, else
+    evenly spaced along turbo (a cycle would give cells 10 and 0 one colour)."""
+    n = len(cells)
     colours = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
-    return {c["index"]: colours[i % len(colours)] for i, c in enumerate(cells)}
+    if n > len(colours):
+        cmap = matplotlib.colormaps["tab20" if n <= 20 else "turbo"]
+        colours = [to_hex(cmap(i / (n - 1) if n > 20 else i)) for i in range(n)]
+    return {c["index"]: colours[i] for i, c in enumerate(cells)}
+
+
+def legend_columns(fig, labels, fontsize: float = 8, most: int = 4) -> int:
+    """Columns for a figure-wide legend of ``labels`` that fit across ``fig``."""
+    per_column = max(len(label) for label in labels) + 6  # the handle and the gap
+    return max(1, min(most, len(labels), line_width(fig, fontsize) // per_column))
 
 
 def cell_label(cell) -> str:
@@ -291,8 +304,9 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
     handles, labels = axes.flat[0].get_legend_handles_labels()
     bottom = 0.0
     if handles and len(handles) <= MAX_CELLS_IN_LEGEND:
-        fig.legend(handles, labels, loc="lower center", ncol=min(4, len(handles)), fontsize=8, frameon=False)
-        rows = int(np.ceil(len(handles) / 4))
+        ncol = legend_columns(fig, labels)
+        fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=8, frameon=False)
+        rows = int(np.ceil(len(handles) / ncol))
         bottom = (0.1 + 0.17 * rows) / fig.get_figheight()  # the legend's rows (inches) below the axes
     rec, changed = ctx.record, settings_line(ctx, fig, 10, lines=2)
     fig.suptitle(f"{rec['name']}: mean and 95 % band over {rec['replicates']} runs per cell "
