@@ -411,6 +411,27 @@ def test_every_cell_of_a_figure_has_its_own_colour_and_the_legend_fits(n):
     assert legend_columns(fig, ["a=1", "a=2", "a=3"]) == 3
 
 
+def test_curves_title_keys_only_the_paper_marks_it_draws(tmp_path, monkeypatch):
+    """The title's "(dashed: ...; dotted: ...)" appears only where a paper number is drawn (an
+    IT_bf run, whose claims are no per-lap means, had promised dashes it never drew), and a
+    lifelong trial's rows are laps on the axes."""
+    from types import SimpleNamespace
+
+    from hrljax.experiment.reduce import Context
+
+    titles = saved_figures(monkeypatch, lambda fig: fig.get_suptitle())
+    plain, claimed = tmp_path / "plain.toml", tmp_path / "claimed.toml"
+    plain.write_text(TINY)
+    claimed.write_text(TINY + '[[paper]]\nclaim = "c"\nmetric = "reward"\nwindow = "all"\nvalue = 1.0\n')
+    assert main(["run", str(plain), "--quiet", "--out", str(tmp_path / "a")]) == 0
+    assert "dashed" not in titles["curves.png"] and "dotted" not in titles["curves.png"]
+    assert main(["run", str(claimed), "--quiet", "--out", str(tmp_path / "b")]) == 0
+    assert "(dashed: the paper's number over the episodes it refers to)" in titles["curves.png"]
+    lifelong = SimpleNamespace(record={"components": {"trial": {"name": "lifelong"}}})
+    assert Context.trial_row(lifelong) == "lap"
+    assert Context.trial_row(SimpleNamespace(record={"components": {"trial": {"name": "episodic"}}})) == "episode"
+
+
 def test_a_long_settings_line_is_wrapped_between_settings():
     """Settings too long for one title line (a heatmap over a sliced grid) are broken between
     settings into lines that fit, every setting kept; past the lines allowed, '...' ends it."""

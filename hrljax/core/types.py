@@ -201,6 +201,7 @@ class Trial(Component, abc.ABC):
     # that cuts a run into pieces of ``length`` <= ``every`` episodes with the same numbers, so
     # the runner can save runs in progress (``experiment.checkpoint_every``; EpisodicTrial)
     segments: ClassVar = None
+    row: ClassVar[str] = "episode"  # what one row of its metrics is, for figures' axes ("lap": LifelongTrial)
 
     @property
     def episodes_per_row(self) -> int:

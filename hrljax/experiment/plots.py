@@ -20,6 +20,7 @@ import pandas as pd
 from matplotlib.colors import to_hex
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
+from matplotlib.ticker import MaxNLocator
 
 # Figures are built with matplotlib's object API (no pyplot), so writing them needs no GUI
 # backend and importing this module never changes the backend of a notebook.
@@ -74,7 +75,9 @@ def cell_label(cell) -> str:
 
 
 def draw_bands(ax, bands: pd.DataFrame, cells, colour: dict[int, str]) -> None:
-    """One line per cell with its band (from :func:`episode_bands`)."""
+    """One line per cell with its band (from :func:`episode_bands`), on whole-numbered x
+    ticks (episodes, laps and blocks have no halves)."""
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     for c in cells:
         b = bands[bands["cell"] == c["index"]]
         if b["mean"].notna().any():
@@ -82,12 +85,13 @@ def draw_bands(ax, bands: pd.DataFrame, cells, colour: dict[int, str]) -> None:
             ax.fill_between(b["episode"], b["lo"], b["hi"], color=colour[c["index"]], alpha=0.2, lw=0)
 
 
-def draw_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: int, cells=None) -> None:
+def draw_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: int, cells=None) -> tuple[bool, bool]:
     """The paper's window means of ``metric`` as dashed segments over their windows (a
     window of one episode, e.g. ``table.last = 1``, as a marker on it), in the colour of
     the cell a number refers to. A number about several of the shown cells takes their
     colours in turn along one dashed line (concentric markers), so that every cell it is
-    about shows in it; drawn over each other, only the last cell's colour would show."""
+    about shows in it; drawn over each other, only the last cell's colour would show.
+    Returns whether it drew a window mean, and whether an episode to a threshold."""
     shown = None if cells is None else {c["index"] for c in cells}
     dash = 5.0
     labels = []
@@ -107,14 +111,16 @@ def draw_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: int, cells=N
         if targets:
             labels.append((claim.value, f"paper {claim.value:g} ({claim.window})"))
     stack_labels(ax, labels, n_ep)
-    draw_threshold_claims(ax, ctx, metric, colour, n_ep, shown)
+    return bool(labels), draw_threshold_claims(ax, ctx, metric, colour, n_ep, shown)
 
 
-def draw_threshold_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: int, shown, level: bool = True) -> None:
+def draw_threshold_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: int, shown, level: bool = True) -> bool:
     """The paper's episodes to a threshold of ``metric`` (a ``table.thresholds`` entry) as a
     dotted vertical line at that episode in the colour of each cell it is about, its level as
     a faint horizontal line (``level=False`` where the axes show another metric), and
-    "paper: N to NAME" beside it."""
+    "paper: N to NAME" beside it; several cells' colours alternate along the line, as in
+    :func:`draw_claims`. Returns whether it drew any."""
+    drawn = False
     thresholds = {t.name: t for t in ctx.table.thresholds if t.metric == metric}
     for claim in ctx.claims:
         t = thresholds.get(claim.stat)
@@ -123,12 +129,15 @@ def draw_threshold_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: in
         targets = [c for c in ctx.select(claim.where, "paper") if shown is None or c["index"] in shown]
         if not targets:
             continue
-        for c in targets:
-            ax.axvline(claim.value, color=colour[c["index"]], ls=":", lw=1.4)
+        k, dot = len(targets), 1.5
+        for i, c in enumerate(targets):
+            ax.axvline(claim.value, color=colour[c["index"]], lw=1.4, ls=(i * dot, (dot, dot * max(1, 2 * k - 1))))
+        drawn = True
         if level:
             ax.axhline(t.value, color="grey", ls=":", lw=0.8)
         ax.annotate(f"paper: {claim.value:g} to {t.name}", (claim.value, 1.0), xycoords=("data", "axes fraction"),
                     xytext=(3, -3), textcoords="offset points", fontsize=7, ha="left", va="top", rotation=90)
+    return drawn
 
 
 def stack_labels(ax, labels: list[tuple[float, str]], x: float, size: float = 7.0) -> None:
@@ -292,9 +301,12 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
     axes = fig.subplots(nrow, ncol, squeeze=False)
     cells = ctx.cells
     colour = cell_colours(cells)
+    drawn = set()
     for ax, m in zip(axes.flat, metrics):
         draw_bands(ax, episode_bands(runs, m), cells, colour)
-        draw_claims(ax, ctx, m, colour, int(runs["episode"].max()))
+        means, thresholds = draw_claims(ax, ctx, m, colour, int(runs["episode"].max()))
+        drawn |= {"means"} if means else set()
+        drawn |= {"thresholds"} if thresholds else set()
         unit = ctx.metric_info.get(m, {}).get("unit")
         ax.set_title(m + (f" ({unit})" if unit else ""), fontsize=10)
         ax.set_xlabel(ctx.row_label())
@@ -309,7 +321,10 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
         rows = int(np.ceil(len(handles) / ncol))
         bottom = (0.1 + 0.17 * rows) / fig.get_figheight()  # the legend's rows (inches) below the axes
     rec, changed = ctx.record, settings_line(ctx, fig, 10, lines=2)
-    fig.suptitle(f"{rec['name']}: mean and 95 % band over {rec['replicates']} runs per cell "
-                 "(dashed: the paper's number over the episodes it refers to; dotted: its episodes to a threshold)" + changed, fontsize=10)
+    rows = ctx.trial_row() + "s"
+    keys = [f"dashed: the paper's number over the {rows} it refers to"] if "means" in drawn else []
+    keys += ["dotted: its " + rows + " to a threshold"] if "thresholds" in drawn else []
+    fig.suptitle(f"{rec['name']}: mean and 95 % band over {rec['replicates']} runs per cell"
+                 + (f" ({'; '.join(keys)})" if keys else "") + changed, fontsize=10)
     fig.tight_layout(rect=(0, bottom, 1, 1))  # tight_layout makes room for the suptitle, all its lines
     fig.savefig(path or ctx.out / "curves.png", dpi=110)

@@ -88,9 +88,19 @@ class Context:
         from the first cell: a grid that varies it mixes both); with ``n``, "n episodes" or
         "n blocks of B episodes"."""
         block = int(self.cells[0]["settings"].get("trial.block", 1) or 1) if self.cells else 1
-        unit = "episode" if block == 1 else "block"
+        unit = self.trial_row() if block == 1 else "block"
         rest = "" if block == 1 else f" of {block} episodes"
         return f"{unit}{rest}" if n is None else f"{n:,} {unit}{'s' if n != 1 else ''}{rest}"
+
+    def trial_row(self) -> str:
+        """What one row of the trial's metrics is (``Trial.row``: an episode, a lap)."""
+        from hrljax.core import registry
+
+        name = self.record.get("components", {}).get("trial", {}).get("name")
+        try:
+            return registry.lookup("trial", name).row if name else "episode"
+        except SpecError:  # a folder from a version with a trial this one lacks
+            return "episode"
 
     def table_metrics(self) -> list[str]:
         return self.table.metrics or list(self.metric_info)

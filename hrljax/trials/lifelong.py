@@ -98,6 +98,7 @@ class Carry(NamedTuple):
 @register
 class LifelongTrial(Trial):
     name = "lifelong"
+    row = "lap"
     uses_advisor = True
     traces = True
     schema = Schema((
