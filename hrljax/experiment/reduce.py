@@ -524,14 +524,15 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                          "-" if not c["paired_n"] else f"{fmt(c['paired_t_p'])} / {fmt(c['wilcoxon_p'])}",
                          f"{fmt(c['holm_p'])} ({c['test']})", fmt(c["paper_p"]), f"{c['n_a']} / {c['n_b']}" + (
                              f" ({int(c['paired_n'])} draws)" if c["paired_n"] and c["paired_n"] < c["n_a"] else "")])
-        parts.append(_md_table(["comparison", "metric", "ours a vs b", "paper a vs b", "ours improvement",
+        parts.append(_md_table(["comparison", "metric", "ours a vs b (means)", "paper a vs b", "ours improvement",
                                 "paper improvement", "Welch p", "Mann-Whitney p", "paired t / Wilcoxon p",
                                 f"Holm p (of {int(compares['holm_p'].notna().sum())})", "paper p", "runs"], rows))
-        parts += ["", "Improvement is signed so that positive means a is better than b (e.g. lower time, "
+        parts += ["", "Ours are means over runs, also for episodes to a threshold, where a run that never "
+                  "reaches it counts as one episode past the end (the convergence table gives medians "
+                  "there). Improvement is signed so that positive means a is better than b (e.g. lower time, "
                   "higher reward, fewer episodes to a threshold); for a metric with no better direction "
                   "(e.g. the share of advised episodes) it is the plain change of a against b. Tests are two-sided, on per-run values "
-                  "over many simulated runs (a run that never reaches a threshold counts as one episode past "
-                  "the end); the papers test far fewer samples (episodes of one robot run, or a few "
+                  "over many simulated runs (the never-reaching runs counted as above); the papers test far fewer samples (episodes of one robot run, or a few "
                   "subjects), so our p values are far smaller for the same effect size. Welch and Mann-Whitney "
                   "treat the runs of a and b as independent, except that the runs of pooled cells that "
                   "drew the same random numbers (the same key and replicate: cells differing only in "
