@@ -211,3 +211,28 @@ def test_episode_bands_match_numpy_and_stay_within_the_runs():
             np.testing.assert_allclose(sd.loc[(c, e + 1), "lo"], v.mean() - v.std(ddof=1))
     # the bare normal band of this sample leaves the runs' range somewhere; the drawn one never
     assert clipped > 0 and (ci["lo"] >= 0).all()
+
+
+def test_ratios_are_sums_over_each_runs_window_in_both_columns(tmp_path):
+    """``[[table.ratio]]`` (share of Y moves): per run, the sum of the numerator over the
+    window divided by the sum of the denominators, then the mean over runs; both windows
+    in summary.csv and in summary.md's convergence table (a ratio over the last rows alone
+    may be undefined, as IT_bf's first-lap share is in its unseen last lap)."""
+    from helpers import read_runs, tiny
+
+    from hrljax.experiment.runner import RunOptions, run_experiment
+    from hrljax.experiment.spec import load_spec
+
+    raw = tiny()
+    raw["table"]["ratio"] = [{"name": "share_y", "num": "moves_y", "den": ["moves_x", "moves_y", "moves_z"]}]
+    out = tmp_path / "r"
+    run_experiment(load_spec(raw), RunOptions(out=out, progress=False))
+    runs, last = read_runs(out), raw["table"]["last"]
+    moves = ["moves_x", "moves_y", "moves_z"]
+    for window, rows in (("all", runs), ("last", runs[runs["episode"] > runs["episode"].max() - last])):
+        sums = rows.groupby("replicate")[moves].sum()
+        expected = (sums["moves_y"] / sums[moves].sum(axis=1)).mean()
+        got = pd.read_csv(out / "summary.csv").loc[0, f"share_y:{window}:mean"]
+        assert got == pytest.approx(expected, rel=1e-6) and 0 < got < 1
+    header = next(line for line in (out / "summary.md").read_text().splitlines() if line.startswith("| cell"))
+    assert "share_y, all" in header and f"share_y, last {last}" in header

@@ -472,7 +472,8 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
         u = f" ({unit})" if unit else ""
         header += [f"{m}{u}, all", f"{m}{u}, last {last}"]
     ratios = [r.name for r in ctx.table.ratios if f"{r.name}:last:mean" in cells]
-    header += [f"{r}, last {last}" for r in ratios]
+    for r in ratios:  # both windows, as for metrics: a ratio over the last rows alone may be undefined
+        header += [f"{r}, all", f"{r}, last {last}"]
     thresholds = [t for t in ctx.table.thresholds if f"{t.name}:median" in cells]
     header += [f"episodes to {t.name}" for t in thresholds]
     rows = []
@@ -483,7 +484,7 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
             row += [fmt_ci(r[f"{m}:all:mean"], r[f"{m}:all:lo"], r[f"{m}:all:hi"]),
                     fmt_ci(r[f"{m}:last:mean"], r[f"{m}:last:lo"], r[f"{m}:last:hi"])]
         for name in ratios:
-            row.append(fmt_ci(r[f"{name}:last:mean"], r[f"{name}:last:lo"], r[f"{name}:last:hi"]))
+            row += [fmt_ci(r[f"{name}:{w}:mean"], r[f"{name}:{w}:lo"], r[f"{name}:{w}:hi"]) for w in ("all", "last")]
         for t in thresholds:
             if math.isnan(r[f"{t.name}:median"]):  # this cell's program does not measure it
                 row.append("-")
