@@ -76,6 +76,10 @@ def run_bench(experiment: str, runs: list[int], numpy_runs: int = 2, episodes: i
           f"experiment {spec.name} {overrides or ''}")
     if base:
         print(f"NumPy baseline (one run at a time, {base['runs']} runs): {base['agent_steps_per_s']:,.0f} agent-steps/s")
+    else:
+        print("no NumPy baseline (--numpy-runs 0): the 'x NumPy' column is '-'")
+    print("slots/s: the horizon's action slots a second, those after a run's episode ended included "
+          "(the program steps them, masked)")
     header = f"{'runs':>9} {'compile s':>10} {'run s':>9} {'agent-steps/s':>15} {'slots/s':>14} {'x NumPy':>9}"
     print(header)
     records = []
@@ -84,7 +88,8 @@ def run_bench(experiment: str, runs: list[int], numpy_runs: int = 2, episodes: i
         rate = res["agent_steps"] / res["run_s"]
         slots = n * slots_per_run / res["run_s"]
         ratio = rate / base["agent_steps_per_s"] if base else float("nan")
-        print(f"{n:>9} {res['compile_s']:>10.1f} {res['run_s']:>9.3f} {rate:>15,.0f} {slots:>14,.0f} {ratio:>9.1f}",
+        shown = f"{ratio:>9.1f}" if base else f"{'-':>9}"
+        print(f"{n:>9} {res['compile_s']:>10.1f} {res['run_s']:>9.3f} {rate:>15,.0f} {slots:>14,.0f} {shown}",
               flush=True)
         rec = {"experiment": spec.name, "overrides": overrides, **res, "agent_steps_per_s": rate,
                "slots_per_s": slots, "numpy": base, "speedup_vs_numpy": ratio, "env": env_rec}

@@ -33,7 +33,8 @@ def _parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("show", help="show an experiment's settings, grid and paper numbers")
     s.add_argument("experiment", help="experiment name or path to a .toml file")
-    s.add_argument("--set", action="append", default=[], metavar="SECTION.SETTING=VALUE")
+    s.add_argument("--set", action="append", default=[], metavar="SECTION.SETTING=VALUE",
+                   help="show the experiment as 'run --set' would change it")
 
     r = sub.add_parser("run", help="run an experiment and print its convergence table")
     r.add_argument("experiment", help="experiment name (see 'hrljax list') or path to a .toml file")
@@ -64,9 +65,10 @@ def _parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="agent-steps per second against a plain NumPy loop")
     b.add_argument("experiment", help="experiment name or .toml path (its first program is timed)")
     b.add_argument("--runs", default="1,1000", help="comma-separated run counts, e.g. 1,1000,10000")
-    b.add_argument("--numpy-runs", type=int, default=2, help="runs of the NumPy baseline (it is slow)")
+    b.add_argument("--numpy-runs", type=int, default=2, help="runs of the NumPy baseline (it is slow; 0: none)")
     b.add_argument("--episodes", type=int, default=None, help="override trial.episodes for the timing")
-    b.add_argument("--set", action="append", default=[], metavar="SECTION.SETTING=VALUE")
+    b.add_argument("--set", action="append", default=[], metavar="SECTION.SETTING=VALUE",
+                   help="override a setting of the benchmarked program, as for 'run'")
     b.add_argument("--out", type=Path, default=None, metavar="FILE", help="append the result as JSON lines")
     return p
 

@@ -32,6 +32,9 @@ BAD = [
     (["--set", "learner.greedy_last=3000000000"], ["learner.greedy_last = 3000000000", "32-bit range"]),
     (["--set", "learner.q_init=1e39"], ["learner.q_init = 1e+39", "32-bit range"]),
     (["--set", "table.last=100"], ["[table] is part of the experiment file's reporting", "hrljax table DIR --last N"]),
+    (["--set", "advisor.noise=0.1"], ["this experiment has no advisor (--set advisor.noise made one)", "advisor.name"]),
+    (["--set", "env.reward_timing=[episode_end,per_reading]"], ["--set env.reward_timing: cannot read", "quoted"]),
+    (["--set", "learner.alpha=true"], ["learner.alpha = true is not allowed"]),
     (["--distributed"], ["--distributed: JAX could not join the processes", "cluster manager"]),
 ]
 
@@ -212,9 +215,17 @@ def test_list_and_show(capsys):
     assert "trace_capacity" in out and "static" in out
 
 
+def test_a_folder_given_as_the_experiment_is_named_as_one(tmp_path, capsys):
+    assert main(["run", str(tmp_path), "--quiet"]) == 2
+    assert f"{tmp_path} is a folder: give an experiment's .toml file in it" in capsys.readouterr().err
+
+
 def test_table_of_a_missing_folder(tmp_path, capsys):
     assert main(["table", str(tmp_path / "nothing")]) == 2
-    assert "not an hrljax results folder" in capsys.readouterr().err
+    assert f"{tmp_path / 'nothing'}: no such folder" in capsys.readouterr().err
+    (tmp_path / "mine").mkdir()
+    assert main(["table", str(tmp_path / "mine")]) == 2
+    assert "not an hrljax results folder (no spec.json)" in capsys.readouterr().err
 
 
 def test_table_rereads_the_last_columns_over_another_window(tmp_path, capsys):

@@ -93,7 +93,8 @@ class Setting:
     # -- checking ---------------------------------------------------------------------
     def check(self, value: Any, path: str) -> Any:
         """Return ``value`` normalised to this setting's Python type, or raise SpecError."""
-        bad = f"{path} = {value!r} is not allowed: {path} must be {self.allowed()}"
+        shown = str(value).lower() if isinstance(value, (bool, np.bool_)) else repr(value)  # as typed: TOML's true
+        bad = f"{path} = {shown} is not allowed: {path} must be {self.allowed()}"
         if self.kind == "bool":
             if isinstance(value, (bool, np.bool_)):
                 return bool(value)

@@ -57,6 +57,8 @@ class Context:
     @classmethod
     def load(cls, out: Path) -> "Context":
         path = Path(out) / SPEC
+        if not Path(out).is_dir():
+            raise ResultsError(f"{out}: no such folder")
         if not path.exists():
             raise ResultsError(f"{out} is not an hrljax results folder (no {SPEC})")
         record = json.loads(path.read_text())

@@ -178,6 +178,9 @@ def available_experiments() -> dict[str, Path]:
 def find_experiment(name_or_path: str) -> Path:
     p = Path(name_or_path)
     if p.suffix == ".toml" or p.exists():
+        if p.is_dir():
+            raise SpecError(f"{name_or_path} is a folder: give an experiment's .toml file in it, or a name "
+                            "from 'hrljax list'")
         if not p.is_file():
             raise SpecError(f"experiment file {name_or_path} does not exist")
         return p
@@ -193,13 +196,15 @@ def find_experiment(name_or_path: str) -> Path:
 
 # -- overrides ------------------------------------------------------------------------
 
-def parse_value(text: str) -> Any:
+def parse_value(text: str, path: str = "") -> Any:
     """A ``--set`` value: TOML syntax (``0.1``, ``[1, 2]``, ``true``, ``"x"``), else a bare string."""
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         if any(c in text for c in "[]{}=\"'"):
-            raise SpecError(f"cannot read the value {text!r}: write it in TOML syntax, e.g. [0.1, 0.2]")
+            where = f"--set {path}: " if path else ""
+            raise SpecError(f"{where}cannot read the value {text!r}: write it in TOML syntax, e.g. [0.1, 0.2], "
+                            "with strings quoted inside a list: '[\"a\", \"b\"]'")
         return text
 
 
@@ -221,7 +226,7 @@ def apply_override(raw: dict, item: str) -> str:
     if section not in settable:
         raise SpecError(f"--set {path}: unknown section '{section}'{did_you_mean(section, settable)}; "
                         f"settable sections: {', '.join(settable)}")
-    value = parse_value(text.strip())
+    value = parse_value(text.strip(), path)
     node = raw.setdefault(section, {})
     for part in parts[1:-1]:
         node = node.setdefault(part, {})
@@ -260,7 +265,10 @@ def load_spec(name_or_path: str | Path | dict, overrides: list[str] | tuple = ()
         if kind not in raw or "name" not in raw[kind]:
             raise SpecError(f"[{kind}] needs a name, e.g. name = \"{registry.names(kind)[0] if registry.names(kind) else '...'}\"")
     if "advisor" in raw and "name" not in raw["advisor"]:
-        raise SpecError("[advisor] needs a name")
+        settings = [k for k in raw["advisor"] if k != "name"]
+        set_here = f" (--set advisor.{settings[0]} made one)" if settings and f"advisor.{settings[0]}" in set_paths else ""
+        raise SpecError(f"[advisor] needs a name: this experiment has no advisor{set_here}; choose one with "
+                        f"advisor.name, one of {', '.join(registry.names('advisor'))}")
 
     exp = raw.get("experiment", {})
     for k in exp:
