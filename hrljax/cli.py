@@ -137,7 +137,7 @@ def cmd_show(args) -> int:
 
 def cmd_run(args) -> int:
     from hrljax.experiment.results import SPEC, figure_files
-    from hrljax.experiment.runner import RunOptions, parse_memory, run_experiment
+    from hrljax.experiment.runner import Interrupted, RunOptions, parse_memory, run_experiment
     from hrljax.experiment.spec import load_spec
 
     if args.seeds is not None and args.seeds < 1:
@@ -157,10 +157,11 @@ def cmd_run(args) -> int:
     console = _console()
     try:
         result = run_experiment(spec, opts, console=console)
-    except KeyboardInterrupt:
-        print("\ninterrupted: finished chunks (and checkpoints of runs in progress) are saved; rerun the same "
-              "command to compute only the rest",
-              file=sys.stderr)
+    except KeyboardInterrupt as stop:  # Interrupted once the runs have started, with what is saved
+        held = "nothing was run yet" if not isinstance(stop, Interrupted) else (
+            f"{stop.done} of {stop.total} runs are saved in {stop.out}"
+            + (", and the runs in progress at their last checkpoint" if stop.partial else ""))
+        print(f"\ninterrupted: {held}; rerun the same command to compute only the rest", file=sys.stderr)
         return 130
     text = (result.out / "summary.md").read_text()
     print(text)

@@ -86,6 +86,26 @@ TINY = ('[experiment]\nreplicates = 2\n[env]\nname = "bag_shake"\nmax_actions = 
         'name = "q_lambda"\n[trial]\nname = "episodic"\nepisodes = 3\n')
 
 
+def test_ctrl_c_says_how_many_runs_are_saved(tmp_path, monkeypatch, capsys):
+    from hrljax.experiment.results import ResultStore
+
+    f = tmp_path / "f.toml"
+    f.write_text(TINY)
+    write = ResultStore.write_chunk
+    calls = []
+
+    def write_then_stop(self, *args):
+        calls.append(write(self, *args))
+        if len(calls) == 1:
+            raise KeyboardInterrupt  # Ctrl-C just after the first chunk was written
+
+    monkeypatch.setattr(ResultStore, "write_chunk", write_then_stop)
+    assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o"), "--chunk-size", "1"]) == 130
+    err = capsys.readouterr().err
+    assert f"interrupted: 1 of 2 runs are saved in {tmp_path / 'o'}; rerun the same command" in err, err
+    assert "Traceback" not in err
+
+
 def test_fresh_removes_what_an_earlier_experiment_wrote_and_keeps_yours(tmp_path, capsys):
     """``--fresh`` over another experiment's folder: its figures and tables go (they would
     read as this run's), the user's own files stay, and the run names only its own figures."""

@@ -321,9 +321,10 @@ def test_an_interrupted_chunk_continues_from_its_last_checkpoint(tmp_path, monke
             raise KeyboardInterrupt
 
     monkeypatch.setattr(ResultStore, "save_partial", save_then_stop)
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(KeyboardInterrupt) as stop:
         run_experiment(load_spec(raw), RunOptions(out=out, progress=False))
     assert saved == [2, 4, 2]  # chunk 1 at episodes 2 and 4 (then written), chunk 2 at 2
+    assert (stop.value.done, stop.value.total, stop.value.partial) == (4, 8, True)  # what the CLI reports
     assert len(list((out / "partial").glob("g000-*.npz"))) == 1
     monkeypatch.undo()
 

@@ -75,6 +75,15 @@ def mib(n_bytes: float) -> str:
     return f"{n_bytes / 2**20:.3g} MiB"
 
 
+class Interrupted(KeyboardInterrupt):
+    """A run stopped by Ctrl-C, with what its results folder now holds (finished chunks are
+    written as they end, runs in progress at their last checkpoint)."""
+
+    def __init__(self, out: Path, done: int, total: int, partial: bool):
+        super().__init__(f"{done} of {total} runs saved in {out}")
+        self.out, self.done, self.total, self.partial = out, done, total, partial
+
+
 @dataclass
 class GroupTiming:
     group: int
@@ -429,55 +438,59 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
             progress.log(f"  note: runs in {out} were made by commit(s) {', '.join(sorted(made_by))}; this is "
                          f"{environment['git_commit']}: the folder will mix them (--fresh to start again)")
     started = time.time()
-    with progress.bar(total) as bar:
-        for group, todo, pieces in zip(grid.groups, todo_by_group, segments):
-            if not todo:
-                continue
-            comps = group.build()
-            if pieces:
-                progress.log(f"  program {group.index + 1}: runs in progress saved every {pieces[2]} episodes")
-            program = Program(None if pieces else group.trial(), mesh, pieces)
-            max_chunk = comps["env"].max_runs_per_program
-            resumed = (resumable_partial(store, group, todo, mesh.devices.size, progress.log, max_chunk)
-                       if pieces else None)
-            if resumed is not None:  # its runs first, in its order: they are the first chunk
-                resumed, first = resumed
-                taken = set(first)
-                todo = first + [r for r in todo if r not in taken]
-            inputs = Inputs(grid, group, todo)
-            bar.status(f"compiling program {group.index + 1}/{len(grid.groups)} ({group.describe()})")
-            size, nbytes, compile_s = plan_chunk(program, inputs, opts, progress.log, spec.min_chunk_cpu,
-                                                 size=resumed.size if resumed is not None else None,
-                                                 max_chunk=max_chunk)
-            timing = GroupTiming(group.index, group.describe(), len(inputs), size,
-                                 math.ceil(len(inputs) / size), compile_s, 0.0, nbytes)
-            bar.status(f"running program {group.index + 1}/{len(grid.groups)}: {size} runs per chunk")
-            steps = 0.0
-            per_row = comps["trial"].episodes_per_row  # a row's steps are a mean over its episodes
-            first_n = len(resumed.cell_ids) if resumed is not None else 0
-            bounds = [(0, first_n)] if first_n else []
-            bounds += [(start, min(size, len(inputs) - start)) for start in range(first_n, len(inputs), size)]
-            for start, n in bounds:
-                t0 = time.perf_counter()
-                host = inputs.chunk(start, size, n)
-                if pieces is None:
-                    metrics = program(host)
-                    bar.advance(n)
-                else:
-                    ids = inputs.ids(start, n)
-                    metrics = run_segments(program, host, store, group.index, ids,
-                                           comps["trial"].static["episodes"], bar, n, progress.log)
-                metrics = {k: v[:n] for k, v in metrics.items()}
-                timing.run_s += time.perf_counter() - t0
-                if "steps" in metrics:
-                    steps += per_row * float(np.sum(metrics["steps"], dtype=np.float64))
-                if jax.process_index() == 0:
-                    result.nonfinite_runs += store.write_chunk(group.index, inputs.cells(start, n),
-                                                               inputs.reps[start:start + n], metrics)
-                    if pieces is not None:
-                        store.drop_partial(group.index, *ids)
-            timing.agent_steps = steps or None
-            result.timings.append(timing)
+    try:
+        with progress.bar(total) as bar:
+            for group, todo, pieces in zip(grid.groups, todo_by_group, segments):
+                if not todo:
+                    continue
+                comps = group.build()
+                if pieces:
+                    progress.log(f"  program {group.index + 1}: runs in progress saved every {pieces[2]} episodes")
+                program = Program(None if pieces else group.trial(), mesh, pieces)
+                max_chunk = comps["env"].max_runs_per_program
+                resumed = (resumable_partial(store, group, todo, mesh.devices.size, progress.log, max_chunk)
+                           if pieces else None)
+                if resumed is not None:  # its runs first, in its order: they are the first chunk
+                    resumed, first = resumed
+                    taken = set(first)
+                    todo = first + [r for r in todo if r not in taken]
+                inputs = Inputs(grid, group, todo)
+                bar.status(f"compiling program {group.index + 1}/{len(grid.groups)} ({group.describe()})")
+                size, nbytes, compile_s = plan_chunk(program, inputs, opts, progress.log, spec.min_chunk_cpu,
+                                                     size=resumed.size if resumed is not None else None,
+                                                     max_chunk=max_chunk)
+                timing = GroupTiming(group.index, group.describe(), len(inputs), size,
+                                     math.ceil(len(inputs) / size), compile_s, 0.0, nbytes)
+                bar.status(f"running program {group.index + 1}/{len(grid.groups)}: {size} runs per chunk")
+                steps = 0.0
+                per_row = comps["trial"].episodes_per_row  # a row's steps are a mean over its episodes
+                first_n = len(resumed.cell_ids) if resumed is not None else 0
+                bounds = [(0, first_n)] if first_n else []
+                bounds += [(start, min(size, len(inputs) - start)) for start in range(first_n, len(inputs), size)]
+                for start, n in bounds:
+                    t0 = time.perf_counter()
+                    host = inputs.chunk(start, size, n)
+                    if pieces is None:
+                        metrics = program(host)
+                        bar.advance(n)
+                    else:
+                        ids = inputs.ids(start, n)
+                        metrics = run_segments(program, host, store, group.index, ids,
+                                               comps["trial"].static["episodes"], bar, n, progress.log)
+                    metrics = {k: v[:n] for k, v in metrics.items()}
+                    timing.run_s += time.perf_counter() - t0
+                    if "steps" in metrics:
+                        steps += per_row * float(np.sum(metrics["steps"], dtype=np.float64))
+                    if jax.process_index() == 0:
+                        result.nonfinite_runs += store.write_chunk(group.index, inputs.cells(start, n),
+                                                                   inputs.reps[start:start + n], metrics)
+                        if pieces is not None:
+                            store.drop_partial(group.index, *ids)
+                timing.agent_steps = steps or None
+                result.timings.append(timing)
+    except KeyboardInterrupt:  # Ctrl-C: what is safe in the folder, for the message
+        partial = any(store.partial_dir.glob("*.npz")) if store.partial_dir.exists() else False
+        raise Interrupted(out, len(store.done_runs()), grid.n_runs, partial) from None
     if jax.process_index() == 0:
         meta = dict(environment, finished=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
         meta.update({
