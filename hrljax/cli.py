@@ -76,7 +76,8 @@ def _parser() -> argparse.ArgumentParser:
 def _console():
     from rich.console import Console
 
-    return Console(stderr=True)
+    # a log file or pipe gets 120 columns, not rich's 80, which cut the bar's "1024/1024 runs" to "1024/1…"
+    return Console(stderr=True, width=None if sys.stderr.isatty() else 120)
 
 
 def cmd_list(args) -> int:
