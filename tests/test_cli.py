@@ -502,3 +502,30 @@ def test_a_paper_number_of_episodes_to_a_threshold_is_drawn(tmp_path, monkeypatc
     lines, texts = drawn["rew.png"]
     assert (3, 3) in lines and "paper: 3 to first_reward" in texts
     assert "paper: 3 to first_reward" not in drawn["dur.png"][1]  # another metric's figure: not there
+
+
+def test_paper_labels_are_restacked_after_the_layout_shrinks_the_axes():
+    """Labels are spaced in points from the axes' height when drawn; a layout that then
+    shrinks the axes (tight_layout, a legend below) pushed them into each other until
+    fit_labels placed them again."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from hrljax.experiment.plots import PAPER_LABEL, fit_labels, stack_labels
+
+    def gaps(fig, ax):
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()
+        boxes = sorted((t.get_window_extent(canvas.get_renderer()) for t in ax.texts if t.get_gid() == PAPER_LABEL),
+                       key=lambda b: -b.y0)
+        return [upper.y0 - lower.y1 for upper, lower in zip(boxes, boxes[1:])]
+
+    fig = Figure(figsize=(6, 6), dpi=100)
+    ax = fig.subplots()
+    ax.set_xlim(0, 50)
+    ax.set_ylim(0, 30)
+    stack_labels(ax, [(10.4, "paper 10.4 (all)"), (9.78, "paper 9.78 (all)"), (8.49, "paper 8.49 (last)")], 50)
+    ax.set_position([0.1, 0.1, 0.8, 0.2])  # a fifth of the height it had
+    assert min(gaps(fig, ax)) < -1  # squeezed into each other
+    fit_labels(fig)
+    assert min(gaps(fig, ax)) > -0.5

@@ -140,18 +140,41 @@ def draw_threshold_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: in
     return drawn
 
 
+PAPER_LABEL = "paper-label"  # the gid of the labels stack_labels writes
+
+
 def stack_labels(ax, labels: list[tuple[float, str]], x: float, size: float = 7.0) -> None:
     """Each ``(value, text)`` written just above its line at ``x``, highest first, pushed
-    down under the one above wherever the two would overprint."""
+    down under the one above wherever the two would overprint (:func:`place_labels`; call
+    :func:`fit_labels` again once the figure's layout is final)."""
+    for value, text in labels:
+        ax.annotate(text, (x, value), xytext=(0, 0), textcoords="offset points", fontsize=size, ha="right",
+                    va="bottom", gid=PAPER_LABEL,  # on a light ground: it often sits over the curves
+                    bbox={"boxstyle": "square,pad=0.05", "facecolor": "white", "alpha": 0.75, "linewidth": 0})
+    place_labels(ax)
+
+
+def place_labels(ax) -> None:
+    """Offsets for the axes' paper labels from its height and y range as they are now: the
+    spacing is in points, so a layout that shrinks the axes afterwards would squeeze labels
+    placed before it into each other."""
+    marks = sorted((t for t in ax.texts if t.get_gid() == PAPER_LABEL), key=lambda t: t.xy[1], reverse=True)
+    if not marks:
+        return
     lo, hi = ax.get_ylim()
     points_per_unit = ax.bbox.height * 72.0 / ax.figure.dpi / max(hi - lo, 1e-12)
-    line_height = 1.3 * size
     top = np.inf
-    for value, text in sorted(labels, reverse=True):
-        y = min(value * points_per_unit + 1.0, top - line_height)
+    for t in marks:
+        value = t.xy[1]
+        y = min(value * points_per_unit + 1.0, top - 1.3 * t.get_fontsize())
         top = y
-        ax.annotate(text, (x, value), xytext=(0, y - value * points_per_unit), textcoords="offset points",
-                    fontsize=size, ha="right", va="bottom")
+        t.xyann = (0, y - value * points_per_unit)
+
+
+def fit_labels(fig) -> None:
+    """:func:`place_labels` on every axes of ``fig``, after ``tight_layout``."""
+    for ax in fig.axes:
+        place_labels(ax)
 
 
 def line_width(fig, fontsize: float) -> int:
@@ -206,6 +229,7 @@ def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
     ax.set_zorder(1)
     ax.patch.set_visible(False)
     fig.tight_layout()
+    fit_labels(fig)
     fig.savefig(ctx.out / f"{fig_spec.name}.png", dpi=120)
 
 
@@ -327,4 +351,5 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
     fig.suptitle(f"{rec['name']}: mean and 95 % band over {rec['replicates']} runs per cell"
                  + (f" ({'; '.join(keys)})" if keys else "") + changed, fontsize=10)
     fig.tight_layout(rect=(0, bottom, 1, 1))  # tight_layout makes room for the suptitle, all its lines
+    fit_labels(fig)
     fig.savefig(path or ctx.out / "curves.png", dpi=110)
