@@ -325,12 +325,11 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
     axes = fig.subplots(nrow, ncol, squeeze=False)
     cells = ctx.cells
     colour = cell_colours(cells)
-    drawn = set()
+    any_means = any_thresholds = False  # which paper marks the title's key needs
     for ax, m in zip(axes.flat, metrics):
         draw_bands(ax, episode_bands(runs, m), cells, colour)
         means, thresholds = draw_claims(ax, ctx, m, colour, int(runs["episode"].max()))
-        drawn |= {"means"} if means else set()
-        drawn |= {"thresholds"} if thresholds else set()
+        any_means, any_thresholds = any_means or means, any_thresholds or thresholds
         unit = ctx.metric_info.get(m, {}).get("unit")
         ax.set_title(m + (f" ({unit})" if unit else ""), fontsize=10)
         ax.set_xlabel(ctx.row_label())
@@ -345,9 +344,9 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
         rows = int(np.ceil(len(handles) / ncol))
         bottom = (0.1 + 0.17 * rows) / fig.get_figheight()  # the legend's rows (inches) below the axes
     rec, changed = ctx.record, settings_line(ctx, fig, 10, lines=2)
-    rows = ctx.trial_row() + "s"
-    keys = [f"dashed: the paper's number over the {rows} it refers to"] if "means" in drawn else []
-    keys += ["dotted: its " + rows + " to a threshold"] if "thresholds" in drawn else []
+    row_name = ctx.trial_row() + "s"
+    keys = [f"dashed: the paper's number over the {row_name} it refers to"] if any_means else []
+    keys += [f"dotted: its {row_name} to a threshold"] if any_thresholds else []
     fig.suptitle(f"{rec['name']}: mean and 95 % band over {rec['replicates']} runs per cell"
                  + (f" ({'; '.join(keys)})" if keys else "") + changed, fontsize=10)
     fig.tight_layout(rect=(0, bottom, 1, 1))  # tight_layout makes room for the suptitle, all its lines

@@ -63,7 +63,8 @@ def figure_files(record: dict) -> list[str]:
     per ``[[figure]]``, so that ``--fresh`` removes exactly what an earlier run wrote and the
     user's own files stay."""
     figures = record.get("reporting", {}).get("figure", [])
-    return ["curves.png"] + [f"{f['name']}.png" for f in figures if isinstance(f, dict) and isinstance(f.get("name"), str)]
+    named = [f["name"] for f in figures if isinstance(f, dict) and isinstance(f.get("name"), str)]
+    return ["curves.png"] + [f"{name}.png" for name in named]
 
 
 def atomic_write(path: Path, write) -> None:

@@ -265,8 +265,8 @@ def load_spec(name_or_path: str | Path | dict, overrides: list[str] | tuple = ()
         if kind not in raw or "name" not in raw[kind]:
             raise SpecError(f"[{kind}] needs a name, e.g. name = \"{registry.names(kind)[0] if registry.names(kind) else '...'}\"")
     if "advisor" in raw and "name" not in raw["advisor"]:
-        settings = [k for k in raw["advisor"] if k != "name"]
-        set_here = f" (--set advisor.{settings[0]} made one)" if settings and f"advisor.{settings[0]}" in set_paths else ""
+        made_by = sorted(p for p in set_paths if p.startswith("advisor."))
+        set_here = f" (--set {made_by[0]} made one)" if made_by else ""
         raise SpecError(f"[advisor] needs a name: this experiment has no advisor{set_here}; choose one with "
                         f"advisor.name, one of {', '.join(registry.names('advisor'))}")
 
