@@ -334,10 +334,11 @@ def test_an_interrupted_chunk_continues_from_its_last_checkpoint(tmp_path, monke
     assert len(list((out / "partial").glob("g000-*.npz"))) == 1
 
     log = io.StringIO()
-    result = run_experiment(load_spec(raw, replicates=10), RunOptions(out=out),
+    result = run_experiment(load_spec(raw, replicates=10), RunOptions(out=out, chunk_size=2),
                             console=Console(file=log, width=200))
     assert result.skipped_runs == 4
     assert "from episode 3" in log.getvalue()
+    assert "chunks of 4 runs, the size of the saved chunk this run continues, not --chunk-size 2" in log.getvalue()
     assert [(t.chunk_size, t.chunks) for t in result.timings] == [(4, 2)]  # the saved chunk, then 2 new runs
     assert not (out / "partial").exists() and not (tmp_path / "ref" / "partial").exists()
     pd.testing.assert_frame_equal(ref, read_runs(out))

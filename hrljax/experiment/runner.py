@@ -454,6 +454,9 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
                     resumed, first = resumed
                     taken = set(first)
                     todo = first + [r for r in todo if r not in taken]
+                    if opts.chunk_size is not None and opts.chunk_size != resumed.size:
+                        progress.log(f"  chunks of {resumed.size} runs, the size of the saved chunk this run "
+                                     f"continues, not --chunk-size {opts.chunk_size} (--fresh to start again)")
                 inputs = Inputs(grid, group, todo)
                 bar.status(f"compiling program {group.index + 1}/{len(grid.groups)} ({group.describe()})")
                 size, nbytes, compile_s = plan_chunk(program, inputs, opts, progress.log, spec.min_chunk_cpu,
