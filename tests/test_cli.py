@@ -529,3 +529,17 @@ def test_paper_labels_are_restacked_after_the_layout_shrinks_the_axes():
     assert min(gaps(fig, ax)) < -1  # squeezed into each other
     fit_labels(fig)
     assert min(gaps(fig, ax)) > -0.5
+
+
+def test_two_paper_numbers_of_one_value_at_one_episode_are_rings_of_two_sizes(tmp_path, monkeypatch):
+    """Table 2's 90 % for both 10- and 20-greedy at the last test: two claims of one value,
+    each a marker at the last episode; the second had been drawn exactly over the first."""
+    sizes = saved_figures(monkeypatch, lambda fig: sorted(
+        line.get_markersize() for ax in fig.axes for line in ax.get_lines() if line.get_marker() == "D"))
+    f = tmp_path / "f.toml"
+    f.write_text(TINY.replace('name = "q_lambda"', 'name = "q_lambda"\ngamma = [0.5, 0.9]')
+                 + '[table]\nlast = 1\n'
+                 + "".join(f'[[paper]]\nclaim = "c{g}"\nmetric = "reward"\nwindow = "last"\nvalue = 1.0\n'
+                           f'where = {{ "learner.gamma" = {g} }}\n' for g in (0.5, 0.9)))
+    assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o")]) == 0
+    assert sizes["curves.png"] == [6, 9]

@@ -95,19 +95,22 @@ def draw_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: int, cells=N
     shown = None if cells is None else {c["index"] for c in cells}
     dash = 5.0
     labels = []
+    rings: dict[float, int] = {}  # markers already at a value: another claim's ring goes outside them
     for claim in ctx.claims:
         if claim.stat != metric:
             continue
         x0 = 1 if claim.window == "all" else max(1, n_ep - ctx.table.last + 1)
         targets = [c for c in ctx.select(claim.where, "paper") if shown is None or c["index"] in shown]
-        k = len(targets)
+        k, inside = len(targets), rings.get(claim.value, 0) if x0 >= n_ep else 0
         for i, c in enumerate(targets):
             if x0 < n_ep:
                 ax.hlines(claim.value, x0, n_ep, colors=colour[c["index"]], lw=1.2,
                           linestyles=[(i * dash, (dash, dash * max(1, k - 1)))])
             else:
-                ax.plot([n_ep], [claim.value], marker="D", ms=6 + 3 * (k - 1 - i), mfc="none",
+                ax.plot([n_ep], [claim.value], marker="D", ms=6 + 3 * (inside + k - 1 - i), mfc="none",
                         mec=colour[c["index"]], mew=1.5)
+        if x0 >= n_ep:
+            rings[claim.value] = inside + k
         if targets:
             labels.append((claim.value, f"paper {claim.value:g} ({claim.window})"))
     stack_labels(ax, labels, n_ep)
