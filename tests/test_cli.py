@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -116,6 +117,10 @@ def test_fresh_removes_what_an_earlier_experiment_wrote_and_keeps_yours(tmp_path
     out = tmp_path / "o"
     assert main(["run", str(first), "--quiet", "--out", str(out)]) == 0
     assert {"dur.png", "paper_vs_ours.csv", "curves.png"} <= {p.name for p in out.iterdir()}
+    from hrljax.experiment.results import DONE, META, RUNS, SPEC, TABLES, figure_files
+
+    record = json.loads((out / SPEC).read_text())  # every file a run writes is one --fresh knows to remove
+    assert {p.name for p in out.iterdir()} <= {RUNS, DONE, SPEC, META, *TABLES, *figure_files(record)}
     (out / "mine.png").write_bytes(b"not hrljax's")
     capsys.readouterr()
     assert main(["run", str(second), "--quiet", "--out", str(out), "--fresh"]) == 0

@@ -22,6 +22,8 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 from matplotlib.ticker import MaxNLocator
 
+from hrljax.experiment.results import CURVES
+
 # Figures are built with matplotlib's object API (no pyplot), so writing them needs no GUI
 # backend and importing this module never changes the backend of a notebook.
 
@@ -225,7 +227,7 @@ def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
     smooth = f", exponentially smoothed ({fig_spec.smoothing:g})" if fig_spec.smoothing is not None else ""
     ax.set_title((fig_spec.title or fig_spec.metric) + f"\nmean and {band}{smooth}, "
                  f"{ctx.record['replicates']} runs per cell" + settings_line(ctx, fig, 9, lines=2), fontsize=9)
-    ax.set_xlabel(fig_spec.xlabel)
+    ax.set_xlabel(fig_spec.xlabel or ctx.row_label())
     ax.set_ylabel(fig_spec.ylabel or fig_spec.metric)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
@@ -233,7 +235,7 @@ def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
     ax.patch.set_visible(False)
     fig.tight_layout()
     fit_labels(fig)
-    fig.savefig(ctx.out / f"{fig_spec.name}.png", dpi=120)
+    fig.savefig(ctx.out / fig_spec.file, dpi=120)
 
 
 def check_heatmap_axes(cell_settings: list[dict], fig_spec) -> None:
@@ -315,7 +317,7 @@ def heatmap(ctx, prs: pd.DataFrame, fig_spec, column: str) -> None:
     note = f", averaged over {others} cells of the other axes" if others > 1 else ""
     fig.suptitle((fig_spec.title or fig_spec.metric) + f": mean over runs ({ctx.record['replicates']} per cell{note})"
                  + settings_line(ctx, fig, 10, lines=3), fontsize=10)
-    fig.savefig(ctx.out / f"{fig_spec.name}.png", dpi=120)
+    fig.savefig(ctx.out / fig_spec.file, dpi=120)
 
 
 def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
@@ -354,4 +356,4 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
                  + (f" ({'; '.join(keys)})" if keys else "") + changed, fontsize=10)
     fig.tight_layout(rect=(0, bottom, 1, 1))  # tight_layout makes room for the suptitle, all its lines
     fit_labels(fig)
-    fig.savefig(path or ctx.out / "curves.png", dpi=110)
+    fig.savefig(path or ctx.out / CURVES, dpi=110)

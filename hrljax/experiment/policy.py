@@ -115,11 +115,11 @@ def render_run_figure(ctx, fig_spec, prs) -> None:
         trace = comps["trial"].make(comps["env"], comps["learner"], comps.get("advisor"), trace_steps=fig_spec.steps)
         records = jax.tree.map(np.asarray, jax.jit(trace)(run_key, params))
         title = (fig_spec.title or "the run while it learns") + f" ({label})" + settings_line(ctx)
-        comps["env"].draw_run(ctx.out / f"{fig_spec.name}.png", records, params["env"], title=title)
+        comps["env"].draw_run(ctx.out / fig_spec.file, records, params["env"], title=title)
         return
     env, params, choose, run_key = greedy_policy(ctx, cell["index"], replicate)
     title = (fig_spec.title or "greedy policy after learning") + f" ({label})" + settings_line(ctx)
     # the env rolls the policy out from a fresh episode (the run's evaluation stream), for
     # fig_spec.steps actions or until the episode ends, and draws those very steps
-    env.render_trajectory(ctx.out / f"{fig_spec.name}.png", params, choose, steps=fig_spec.steps,
+    env.render_trajectory(ctx.out / fig_spec.file, params, choose, steps=fig_spec.steps,
                           key=keys.stream(run_key, keys.EVAL), title=title)

@@ -56,15 +56,17 @@ SPEC = "spec.json"
 META = "meta.json"
 PARTIAL = "partial"
 TABLES = ("summary.csv", "summary.md", "problems.csv", "paper_vs_ours.csv", "significance.csv")
+CURVES = "curves.png"
 
 
 def figure_files(record: dict) -> list[str]:
     """The figures the reduction draws for a ``spec.json`` record: ``curves.png`` and one PNG
     per ``[[figure]]``, so that ``--fresh`` removes exactly what an earlier run wrote and the
     user's own files stay."""
-    figures = record.get("reporting", {}).get("figure", [])
-    named = [f["name"] for f in figures if isinstance(f, dict) and isinstance(f.get("name"), str)]
-    return ["curves.png"] + [f"{name}.png" for name in named]
+    from hrljax.experiment.spec import parse_reporting
+
+    figures = parse_reporting(record.get("reporting", {}))[3]
+    return [CURVES] + [f.file for f in figures]
 
 
 def atomic_write(path: Path, write) -> None:

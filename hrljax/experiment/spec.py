@@ -124,13 +124,18 @@ class Figure:
     shade: str | None = None
     where: dict[str, Any] = field(default_factory=dict)
     ylabel: str = ""
-    xlabel: str = "episode"  # what an episode is called (the IT_bf trial's episodes are laps)
+    xlabel: str = ""  # "": what a row is (Context.row_label: "episode", "lap", "block of 100 episodes")
     x: str = ""
     y: str = ""
     facet: str = ""
     window: str = "all"
     replicate: int | str = 0  # a replicate number, or "median" (the run nearest the cell's median metric)
     steps: int = 12
+
+    @property
+    def file(self) -> str:
+        """The PNG it is written to in the results folder."""
+        return f"{self.name}.png"
 
 
 @dataclass
@@ -385,7 +390,7 @@ def _figure(f: dict, i: int) -> Figure:
     if band not in ("ci", "sd"):
         raise SpecError(f"{where}.band = {band!r} must be 'ci' or 'sd'")
     return Figure(f["name"], f.get("metric", ""), f.get("title", ""), kind, smoothing, band, f.get("shade"),
-                  f.get("where", {}), f.get("ylabel", ""), _str(f.get("xlabel", "episode"), f"{where}.xlabel"),
+                  f.get("where", {}), f.get("ylabel", ""), _str(f.get("xlabel", ""), f"{where}.xlabel"),
                   f.get("x", ""), f.get("y", ""), f.get("facet", ""), window,
                   replicate, _int(f.get("steps", 12), f"{where}.steps", lo=1))
 
