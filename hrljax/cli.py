@@ -115,6 +115,8 @@ def cmd_show(args) -> int:
         print(f"  axis {a.path}: {list(a.values)}")
     for g in grid.groups:
         print(f"  program {g.index + 1}: {g.describe()} ({len(g.cells)} cells)")
+    for note in grid.notes:
+        print(f"  note: {note}")
     if spec.checkpoint_every:
         print(f"  runs in progress saved every {spec.checkpoint_every} episodes at most (experiment.checkpoint_every)")
     for kind in ("env", "learner", "advisor", "trial"):

@@ -29,6 +29,7 @@ BAD = [
     (["--checkpoint-every", "7", "--set", "trial.episodes=53"], ["checkpoint_every = 7", "divides trial.episodes = 53"]),
     (["--max-memory", "lots"], ["--max-memory", "8GB"]),
     (["--max-memory", "inf"], ["--max-memory", "positive, finite"]),
+    (["--max-memory", "8"], ["--max-memory '8': a size without a unit is bytes", "8GB or 8MiB"]),
     (["--set", 'experiment.pair_over=["env.reward_timng"]'], ["experiment.pair_over", "did you mean 'env.reward_timing'"]),
     (["--set", "learner.greedy_last=3000000000"], ["learner.greedy_last = 3000000000", "32-bit range"]),
     (["--set", "learner.q_init=1e39"], ["learner.q_init = 1e+39", "32-bit range"]),
@@ -238,6 +239,18 @@ def test_list_and_show(capsys):
     out = capsys.readouterr().out
     assert "axis learner.alpha: [0.02, 0.05]" in out
     assert "trace_capacity" in out and "static" in out
+
+
+def test_greedy_last_covering_every_episode_is_said(capsys):
+    """Few episodes for a quick look (trial.episodes = 3 under the default greedy_last = 5)
+    run, but ``show`` and ``run`` say that nothing explores, and only then."""
+    note = "note: learner.greedy_last = 5 covers all trial.episodes = 3: every episode is greedy"
+    assert main(["show", "q_lambda_bag_shake", "--set", "trial.episodes=3"]) == 0
+    assert note in capsys.readouterr().out
+    assert main(["show", "q_lambda_bag_shake", "--set", "trial.episodes=6"]) == 0
+    assert "note:" not in capsys.readouterr().out
+    assert main(["show", "q_lambda_bag_shake", "--set", "trial.episodes=3", "--set", "learner.epsilon=0"]) == 0
+    assert "note:" not in capsys.readouterr().out
 
 
 def test_a_folder_given_as_the_experiment_is_named_as_one(tmp_path, capsys):

@@ -124,6 +124,13 @@ class Component:
         value it takes in this program's cells. Default: nothing derived."""
         return static
 
+    @classmethod
+    def cell_notes(cls, settings: Mapping[str, Any]) -> list[str]:
+        """What the user should hear (``hrljax show`` and ``run`` print it) about a cell whose
+        settings of other kinds change what this component's mean; ``settings`` holds every
+        setting of the cell, dotted (``"trial.episodes"``). Default: nothing."""
+        return []
+
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.static})"
 

@@ -97,6 +97,7 @@ class Grid:
     axes: list[Axis]
     cells: list[Cell]
     groups: list[Group]
+    notes: list[str] = field(default_factory=list)  # what the components say of these cells (Component.cell_notes)
 
     @property
     def replicates(self) -> int:
@@ -245,6 +246,7 @@ def resolve(spec: ExperimentSpec) -> Grid:
     cells: list[Cell] = []
     seen: dict[str, int] = {}
     any_advisor_used = False
+    notes: dict[str, None] = {}  # in order, once each
     for combo in itertools.product(*[a.values for a in axes]) if axes else [()]:
         chosen = {kind: choices[kind][0] for kind in sections}
         for a, v in zip(axes, combo):
@@ -275,6 +277,8 @@ def resolve(spec: ExperimentSpec) -> Grid:
                     vals[a.key] = v
             settings[f"{kind}.name"] = chosen[kind]
             settings.update({f"{kind}.{k}": v for k, v in vals.items()})
+        for kind in used:
+            notes.update(dict.fromkeys(registry.lookup(kind, chosen[kind]).cell_notes(settings)))
         label = {}
         for a, v in zip(axes, combo):
             ok = a.kind == "condition" or (a.kind in used and (a.key == "name" or a.component in (None, chosen[a.kind])))
@@ -301,7 +305,7 @@ def resolve(spec: ExperimentSpec) -> Grid:
         raise SpecError("[advisor] is given but no learner or trial of this experiment consults an advisor")
 
     # 5. static groups: one compiled program each
-    return Grid(spec, axes, cells, make_groups(cells))
+    return Grid(spec, axes, cells, make_groups(cells), list(notes))
 
 
 def _describe_settings(settings: dict[str, Any]) -> str:

@@ -114,7 +114,7 @@ class RunResult:
 
 
 def parse_memory(text: str) -> int:
-    """``"8GB"``, ``"512MiB"``, ``"2e9"`` -> bytes."""
+    """``"8GB"``, ``"512MiB"``, ``"2e9"`` -> bytes (a number without a unit is bytes, at least a MiB)."""
     t = text.strip().lower().replace(" ", "")
     units = {"kib": 2**10, "mib": 2**20, "gib": 2**30, "tib": 2**40, "kb": 1e3, "mb": 1e6, "gb": 1e9,
              "tb": 1e12, "k": 1e3, "m": 1e6, "g": 1e9, "b": 1}
@@ -123,13 +123,16 @@ def parse_memory(text: str) -> int:
             t, factor = t[: -len(u)], f
             break
     else:
-        factor = 1
+        factor = None  # bytes
     try:
-        value = float(t) * factor
+        value = float(t) * (factor or 1)
     except ValueError:
         raise SpecError(f"--max-memory {text!r}: expected a size such as 8GB or 512MiB") from None
     if not math.isfinite(value) or value <= 0:
         raise SpecError(f"--max-memory {text!r}: must be a positive, finite size")
+    if factor is None and value < 2**20:  # '8' meant as 8 GB would only be refused after compiling
+        raise SpecError(f"--max-memory {text!r}: a size without a unit is bytes, too few for any chunk; "
+                        f"give a unit, e.g. {text.strip()}GB or {text.strip()}MiB")
     return int(value)
 
 
@@ -403,6 +406,59 @@ def run_segments(program: Program, host_inputs, store: ResultStore, group_index:
     return {k: np.concatenate([p[k] for p in parts], axis=1) for k in parts[-1]}
 
 
+def run_group(grid: Grid, group: Group, todo: list[tuple[int, int]], pieces, mesh: Mesh, store: ResultStore,
+              opts: RunOptions, min_chunk_cpu: int | None, bar, log) -> tuple[GroupTiming, int]:
+    """The runs ``todo`` (``(row in group.cells, replicate)``) of one group's program, chunk by
+    chunk, each written to the store when it ends (a chunk in progress first, where
+    ``pieces`` saves runs in progress and one can be continued); its timing and the number
+    of runs with non-finite metrics."""
+    comps = group.build()
+    if pieces:
+        log(f"  program {group.index + 1}: runs in progress saved every {pieces[2]} episodes")
+    program = Program(None if pieces else group.trial(), mesh, pieces)
+    max_chunk = comps["env"].max_runs_per_program
+    resumed = resumable_partial(store, group, todo, mesh.devices.size, log, max_chunk) if pieces else None
+    if resumed is not None:  # its runs first, in its order: they are the first chunk
+        resumed, first = resumed
+        taken = set(first)
+        todo = first + [r for r in todo if r not in taken]
+        if opts.chunk_size is not None and opts.chunk_size != resumed.size:
+            log(f"  chunks of {resumed.size} runs, the size of the saved chunk this run "
+                f"continues, not --chunk-size {opts.chunk_size} (--fresh to start again)")
+    inputs = Inputs(grid, group, todo)
+    bar.status(f"compiling program {group.index + 1}/{len(grid.groups)} ({group.describe()})")
+    size, nbytes, compile_s = plan_chunk(program, inputs, opts, log, min_chunk_cpu,
+                                         size=resumed.size if resumed is not None else None, max_chunk=max_chunk)
+    timing = GroupTiming(group.index, group.describe(), len(inputs), size, math.ceil(len(inputs) / size),
+                         compile_s, 0.0, nbytes)
+    bar.status(f"running program {group.index + 1}/{len(grid.groups)}: {size} runs per chunk")
+    steps, nonfinite = 0.0, 0
+    per_row = comps["trial"].episodes_per_row  # a row's steps are a mean over its episodes
+    first_n = len(resumed.cell_ids) if resumed is not None else 0
+    bounds = [(0, first_n)] if first_n else []
+    bounds += [(start, min(size, len(inputs) - start)) for start in range(first_n, len(inputs), size)]
+    for start, n in bounds:
+        t0 = time.perf_counter()
+        host = inputs.chunk(start, size, n)
+        if pieces is None:
+            metrics = program(host)
+            bar.advance(n)
+        else:
+            ids = inputs.ids(start, n)
+            metrics = run_segments(program, host, store, group.index, ids, comps["trial"].static["episodes"],
+                                   bar, n, log)
+        metrics = {k: v[:n] for k, v in metrics.items()}
+        timing.run_s += time.perf_counter() - t0
+        if "steps" in metrics:
+            steps += per_row * float(np.sum(metrics["steps"], dtype=np.float64))
+        if jax.process_index() == 0:
+            nonfinite += store.write_chunk(group.index, inputs.cells(start, n), inputs.reps[start:start + n], metrics)
+            if pieces is not None:
+                store.drop_partial(group.index, *ids)
+    timing.agent_steps = steps or None
+    return timing, nonfinite
+
+
 def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console=None) -> RunResult:
     """Run every missing run of ``spec`` and write the results folder (see results.py)."""
     from hrljax.experiment import reduce
@@ -432,6 +488,8 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
     progress.log(f"{spec.name}: {len(grid.cells)} cell(s) x {grid.replicates} replicates = {grid.n_runs} runs "
                  f"in {len(grid.groups)} program(s) on {mesh.devices.size} {jax.default_backend()} device(s)"
                  + (f"; {result.skipped_runs} already done in {out}" if result.skipped_runs else ""))
+    for note in grid.notes:
+        progress.log(f"  note: {note}")
     if result.skipped_runs:
         made_by = store.earlier_commits() - {environment["git_commit"]}
         if made_by:
@@ -441,56 +499,11 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
     try:
         with progress.bar(total) as bar:
             for group, todo, pieces in zip(grid.groups, todo_by_group, segments):
-                if not todo:
-                    continue
-                comps = group.build()
-                if pieces:
-                    progress.log(f"  program {group.index + 1}: runs in progress saved every {pieces[2]} episodes")
-                program = Program(None if pieces else group.trial(), mesh, pieces)
-                max_chunk = comps["env"].max_runs_per_program
-                resumed = (resumable_partial(store, group, todo, mesh.devices.size, progress.log, max_chunk)
-                           if pieces else None)
-                if resumed is not None:  # its runs first, in its order: they are the first chunk
-                    resumed, first = resumed
-                    taken = set(first)
-                    todo = first + [r for r in todo if r not in taken]
-                    if opts.chunk_size is not None and opts.chunk_size != resumed.size:
-                        progress.log(f"  chunks of {resumed.size} runs, the size of the saved chunk this run "
-                                     f"continues, not --chunk-size {opts.chunk_size} (--fresh to start again)")
-                inputs = Inputs(grid, group, todo)
-                bar.status(f"compiling program {group.index + 1}/{len(grid.groups)} ({group.describe()})")
-                size, nbytes, compile_s = plan_chunk(program, inputs, opts, progress.log, spec.min_chunk_cpu,
-                                                     size=resumed.size if resumed is not None else None,
-                                                     max_chunk=max_chunk)
-                timing = GroupTiming(group.index, group.describe(), len(inputs), size,
-                                     math.ceil(len(inputs) / size), compile_s, 0.0, nbytes)
-                bar.status(f"running program {group.index + 1}/{len(grid.groups)}: {size} runs per chunk")
-                steps = 0.0
-                per_row = comps["trial"].episodes_per_row  # a row's steps are a mean over its episodes
-                first_n = len(resumed.cell_ids) if resumed is not None else 0
-                bounds = [(0, first_n)] if first_n else []
-                bounds += [(start, min(size, len(inputs) - start)) for start in range(first_n, len(inputs), size)]
-                for start, n in bounds:
-                    t0 = time.perf_counter()
-                    host = inputs.chunk(start, size, n)
-                    if pieces is None:
-                        metrics = program(host)
-                        bar.advance(n)
-                    else:
-                        ids = inputs.ids(start, n)
-                        metrics = run_segments(program, host, store, group.index, ids,
-                                               comps["trial"].static["episodes"], bar, n, progress.log)
-                    metrics = {k: v[:n] for k, v in metrics.items()}
-                    timing.run_s += time.perf_counter() - t0
-                    if "steps" in metrics:
-                        steps += per_row * float(np.sum(metrics["steps"], dtype=np.float64))
-                    if jax.process_index() == 0:
-                        result.nonfinite_runs += store.write_chunk(group.index, inputs.cells(start, n),
-                                                                   inputs.reps[start:start + n], metrics)
-                        if pieces is not None:
-                            store.drop_partial(group.index, *ids)
-                timing.agent_steps = steps or None
-                result.timings.append(timing)
+                if todo:
+                    timing, nonfinite = run_group(grid, group, todo, pieces, mesh, store, opts, spec.min_chunk_cpu,
+                                                  bar, progress.log)
+                    result.timings.append(timing)
+                    result.nonfinite_runs += nonfinite
     except KeyboardInterrupt:  # Ctrl-C: what is safe in the folder, for the message
         partial = any(store.partial_dir.glob("*.npz")) if store.partial_dir.exists() else False
         raise Interrupted(out, len(store.done_runs()), grid.n_runs, partial) from None

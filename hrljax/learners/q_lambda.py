@@ -94,6 +94,14 @@ class QLambda(Learner):
             static = dict(static, trace_capacity=auto_trace_capacity(decay))
         return static
 
+    @classmethod
+    def cell_notes(cls, settings):
+        episodes, greedy = settings.get("trial.episodes"), settings["learner.greedy_last"]
+        if episodes is not None and greedy >= episodes > 0 and settings["learner.epsilon"] > 0:
+            return [f"learner.greedy_last = {greedy} covers all trial.episodes = {episodes}: every episode is "
+                    "greedy (epsilon 0), nothing explores"]
+        return []
+
     def capacity(self, spec: EnvSpec) -> int:
         k = int(self.static["trace_capacity"]) or MAX_AUTO_CAPACITY
         return min(k, spec.num_states * spec.num_actions)
