@@ -100,10 +100,12 @@ def cmd_list(args) -> int:
 def cmd_show(args) -> int:
     from hrljax.core import registry
     from hrljax.experiment.grid import resolve
-    from hrljax.experiment.spec import load_spec
+    from hrljax.experiment.runner import check_reporting
+    from hrljax.experiment.spec import COMPONENT_KINDS, load_spec
 
     spec = load_spec(args.experiment, overrides=args.set)
     grid = resolve(spec)
+    check_reporting(spec, grid)  # what run would refuse before compiling
     print(f"{spec.name}: {spec.title}")
     if spec.paper:
         print(f"paper: {spec.paper}")
@@ -112,9 +114,15 @@ def cmd_show(args) -> int:
     print(f"\n{len(grid.cells)} cells x {spec.replicates} replicates = {grid.n_runs} runs, "
           f"{len(grid.groups)} compiled program(s), seed {spec.seed}")
     for a in grid.axes:
-        print(f"  axis {a.path}: {list(a.values)}")
+        print(f"  axis {a.path}: {json.dumps(list(a.values), default=str)}")
+    for cond in spec.conditions:
+        sets = [f"{kind}.{k} = {json.dumps(v, default=str)}" for kind in COMPONENT_KINDS
+                for k, v in cond.get(kind, {}).items()]
+        print(f"    condition '{cond['name']}': {', '.join(sets) or 'the sections as they are'}")
+    if spec.pair_over:
+        print(f"  paired over {', '.join(spec.pair_over)}: cells differing only there share their runs' random numbers")
     for g in grid.groups:
-        print(f"  program {g.index + 1}: {g.describe()} ({len(g.cells)} cells)")
+        print(f"  program {g.index + 1}: {grid.program_label(g)} ({len(g.cells)} cells)")
     for note in grid.notes:
         print(f"  note: {note}")
     if spec.checkpoint_every:
@@ -129,7 +137,7 @@ def cmd_show(args) -> int:
                 val = cell.settings[f"{kind}.{s.name}"]
                 swept = any(a.kind == kind and a.key == s.name for a in grid.axes)
                 tag = "static " if s.static else ""
-                print(f"  {s.name:<20} = {val!r:<12} {'(grid axis) ' if swept else ''}{tag}{s.allowed()}"
+                print(f"  {s.name:<20} = {json.dumps(val, default=str):<12} {'(grid axis) ' if swept else ''}{tag}{s.allowed()}"
                       f"{'; ' + s.unit if s.unit else ''}. {s.doc}" + (f" [{s.source}]" if s.source else ""))
     if spec.claims:
         print("\nthe paper's numbers:")

@@ -9,6 +9,8 @@ import pytest
 
 from hrljax.cli import main
 
+ROOT = Path(__file__).resolve().parents[1]
+
 BAD = [
     (["--set", "learner.alpah=0.1"], ["learner.alpah", "did you mean 'alpha'"]),
     (["--set", "learner.alpha=fast"], ["learner.alpha", "must be a number"]),
@@ -206,7 +208,7 @@ BAD_REPORTING.append(('[[figure]]\nname = "pol"\nkind = "policy"\nreplicate = "m
 BAD_REPORTING.append(('[[paper]]\nclaim = "c"\nmetric = "reward"\nvalue = 1.0\nwhere = { "env.reward_timming" = "per_reading" }\n',
                       "paper 'c': 'env.reward_timming' is not a grid column or setting (did you mean 'env.reward_timing'?)"))
 BAD_REPORTING.append(('[[compare]]\nlabel = "x"\na = { "learner.alpah" = 0.1 }\nb = { "learner.alpha" = 0.1 }\nmetrics = ["reward"]\n',
-                      "compare.a: 'learner.alpah' is not a grid column or setting (did you mean 'learner.alpha'?)"))
+                      "compare 'x', a: 'learner.alpah' is not a grid column or setting (did you mean 'learner.alpha'?)"))
 BAD_REPORTING.append(('[[figure]]\nname = "pol"\nkind = "policy"\nreplicate = 16\n',
                       "figure 'pol': replicate = 16 is out of range: the experiment runs 16 replicate(s) a cell"))
 
@@ -239,6 +241,36 @@ def test_list_and_show(capsys):
     out = capsys.readouterr().out
     assert "axis learner.alpha: [0.02, 0.05]" in out
     assert "trace_capacity" in out and "static" in out
+
+
+def test_a_set_that_conditions_also_set_is_refused(capsys):
+    """mint_kitchen_advice's conditions set advisor.p_suggest: a scalar --set of it would reach
+    only the conditions that do not, so it is refused rather than half applied."""
+    assert main(["show", "mint_kitchen_advice", "--set", "advisor.p_suggest=0.5"]) == 2
+    err = capsys.readouterr().err
+    assert "--set advisor.p_suggest: condition 'suggestions p=1.0' sets advisor.p_suggest itself" in err
+    assert main(["show", "mint_kitchen_advice", "--set", "advisor.p_feedback=0.5"]) == 0  # no condition sets it
+
+
+def test_a_selection_naming_a_value_no_run_takes_is_refused_before_running(tmp_path, capsys):
+    """A mistyped condition in [[paper]] or [[compare]] was found only after every run (its
+    row left out); now show and run refuse it. An axis narrowed with --set still leaves
+    the claims on its other values out of the tables without refusing the run."""
+    text = (ROOT / "experiments" / "cq_lambda_vs_q_lambda.toml").read_text()
+    assert 'where = { learner = "cq_lambda" }' in text
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace('where = { learner = "cq_lambda" }', 'where = { learner = "cq_lamda" }', 1))
+    for cmd in (["show", str(bad)], ["run", str(bad), "--quiet", "--out", str(tmp_path / "o")]):
+        assert main(cmd) == 2
+        err = capsys.readouterr().err
+        assert 'learner = "cq_lamda" is none of the values this experiment runs' in err
+        assert "did you mean 'cq_lambda'" in err
+    assert not (tmp_path / "o").exists()
+    text = (ROOT / "experiments" / "cq_lambda_vs_q_lambda_mjx.toml").read_text()
+    bad.write_text(text.replace('a = { condition = "CQ(lambda)" }', 'a = { condition = "CQ" }', 1))
+    assert main(["show", str(bad)]) == 2
+    assert "compare 'CQ(lambda) vs Q(lambda), last 10 episodes', a: condition = \"CQ\" is none" in capsys.readouterr().err
+    assert main(["show", "dqn_table_images", "--set", "env.image_size=84x84"]) == 0
 
 
 def test_greedy_last_covering_every_episode_is_said(capsys):

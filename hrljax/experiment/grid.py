@@ -115,6 +115,16 @@ class Grid:
     def n_runs(self) -> int:
         return len(self.cells) * self.replicates
 
+    def program_label(self, group: Group) -> str:
+        """The group's components and the static settings in which its program differs from
+        the grid's other programs (all of them: :meth:`Group.describe`)."""
+        varying = {(k, n) for g in self.groups for k, st in g.static.items() for n in st
+                   if len({repr(g2.static.get(k, {}).get(n)) for g2 in self.groups}) > 1}
+        names = [f"{k}={cls.name}" for k, cls in group.classes.items()]
+        statics = [f"{k}.{n}={_label_value(v)}" for k, st in group.static.items() for n, v in st.items()
+                   if (k, n) in varying]
+        return ", ".join(names + statics)
+
     def select(self, where: dict[str, Any], what: str) -> list[Cell]:
         """The cells matching every ``column = value`` of ``where`` (the tables' own rule,
         :func:`hrljax.experiment.reduce.select_cells`)."""
@@ -204,6 +214,7 @@ def resolve(spec: ExperimentSpec) -> Grid:
     # condition entries: validated like section settings, applied per cell below
     cond_values: dict[str, list[tuple[str, str, Any]]] = {}
     axis_paths = {(kind, comp, key) for _, kind, comp, key, _, is_axis in checked if is_axis}
+    set_paths = {o.split("=", 1)[0].strip() for o in spec.overrides}
     for cond in spec.conditions:
         vals = []
         for kind in COMPONENT_KINDS:
@@ -213,6 +224,13 @@ def resolve(spec: ExperimentSpec) -> Grid:
                     raise SpecError(f"{path}: the experiment has no [{kind}]")
                 if any(k == kind and ky == key for k, _, ky in axis_paths):  # [kind] or [kind.component]
                     raise SpecError(f"{path} is also a grid axis; set it in one place")
+                overridden = [p for p in (f"{kind}.{key}", *(f"{kind}.{c}.{key}" for c in choices[kind]))
+                              if p in set_paths]
+                if overridden:  # a condition's value wins over its section's: --set would miss this condition
+                    raise SpecError(f"--set {overridden[0]}: condition '{cond['name']}' sets {kind}.{key} itself, "
+                                    "and a condition's value wins over its section's, so --set would change only "
+                                    "the other conditions; to change it in every condition, edit the conditions "
+                                    "in a copy of the experiment file")
                 having = [t for t in choices[kind] if key in registry.lookup(kind, t).schema]
                 if not having:
                     setting_for(registry.lookup(kind, choices[kind][0]).schema, key, path, f"{kind} '{choices[kind][0]}'")
@@ -306,6 +324,10 @@ def resolve(spec: ExperimentSpec) -> Grid:
 
     # 5. static groups: one compiled program each
     return Grid(spec, axes, cells, make_groups(cells), list(notes))
+
+
+def _label_value(v) -> str:
+    return ("true" if v else "false") if isinstance(v, bool) else str(v)
 
 
 def _describe_settings(settings: dict[str, Any]) -> str:

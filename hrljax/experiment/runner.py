@@ -21,6 +21,7 @@ For every group of cells that share their static settings (:mod:`hrljax.experime
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import sys
@@ -36,7 +37,7 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from hrljax.core import keys
-from hrljax.core.errors import SpecError
+from hrljax.core.errors import SpecError, did_you_mean
 from hrljax.experiment.cache import enable_compilation_cache
 from hrljax.experiment.grid import Grid, Group, resolve
 from hrljax.experiment.plots import check_heatmap_axes
@@ -426,7 +427,7 @@ def run_group(grid: Grid, group: Group, todo: list[tuple[int, int]], pieces, mes
             log(f"  chunks of {resumed.size} runs, the size of the saved chunk this run "
                 f"continues, not --chunk-size {opts.chunk_size} (--fresh to start again)")
     inputs = Inputs(grid, group, todo)
-    bar.status(f"compiling program {group.index + 1}/{len(grid.groups)} ({group.describe()})")
+    bar.status(f"compiling program {group.index + 1}/{len(grid.groups)} ({grid.program_label(group)})")
     size, nbytes, compile_s = plan_chunk(program, inputs, opts, log, min_chunk_cpu,
                                          size=resumed.size if resumed is not None else None, max_chunk=max_chunk)
     timing = GroupTiming(group.index, group.describe(), len(inputs), size, math.ceil(len(inputs) / size),
@@ -528,21 +529,35 @@ def check_reporting(spec: ExperimentSpec, grid: Grid) -> None:
 
     reduce.validate_reporting([m["name"] for m in metric_records(grid)], spec.table, spec.claims, spec.compares,
                               spec.figures)
-    # the columns the selections name (a typo there was found only once every run was done)
-    for claim in spec.claims:
-        grid.select(claim.where, f"paper '{claim.claim}'")
-    for comp in spec.compares:
-        grid.select(comp.a, "compare.a")
-        grid.select(comp.b, "compare.b")
-    for fig in spec.figures:
-        if fig.where:
-            grid.select(fig.where, f"figure '{fig.name}'")
+    # the columns and values the selections name (a typo there was found only once every run was done)
+    selections = [(claim.where, f"paper '{claim.claim}'") for claim in spec.claims]
+    selections += [(side, f"compare '{comp.label}', {ab}") for comp in spec.compares
+                   for ab, side in (("a", comp.a), ("b", comp.b))]
+    selections += [(fig.where, f"figure '{fig.name}'") for fig in spec.figures if fig.where]
+    for where, what in selections:
+        grid.select(where, what)
+        check_where_values(spec, grid, where, what)
     for fig in spec.figures:
         if fig.kind in RUN_FIGURES:
             from hrljax.experiment.policy import check_run_figure
 
             check_run_figure(grid, fig)
         check_heatmap_axes([c.settings for c in grid.cells], fig)
+
+
+def check_where_values(spec: ExperimentSpec, grid: Grid, where: dict[str, Any], what: str) -> None:
+    """A selection's value that no run of this experiment could take: a condition the file does
+    not define, or a value outside a grid axis that no ``--set`` changed. (An axis narrowed
+    with ``--set`` may leave a claim no cell; the tables then leave it out, saying so.)"""
+    set_paths = {o.split("=", 1)[0].strip() for o in spec.overrides}
+    for col, want in where.items():
+        for a in grid.axes:
+            if a.column != col or a.path in set_paths or f"{a.kind}.{a.key}" in set_paths:
+                continue
+            if not any(v == want for v in a.values):
+                hint = did_you_mean(want, [str(v) for v in a.values]) if isinstance(want, str) else ""
+                raise SpecError(f"{what}: {col} = {json.dumps(want, default=str)} is none of the values this "
+                                f"experiment runs, {json.dumps(list(a.values), default=str)}{hint}")
 
 
 def bench_program(spec: ExperimentSpec, runs: int, repeats: int = 1) -> dict[str, Any]:
