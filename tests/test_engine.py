@@ -445,3 +445,28 @@ def test_a_pooled_comparison_is_paired_over_its_matched_cells(tmp_path):
     p1, p2, p3 = np.sort(p)
     expect = np.maximum.accumulate([min(1, 3 * p1), min(1, 2 * p2), p3])
     assert sig["holm_p"].to_numpy()[np.argsort(p, kind="stable")] == pytest.approx(expect)
+
+
+def test_notebook_reads_name_what_exists_and_add_fixed_settings(tmp_path):
+    """``Context.runs(columns=...)`` and ``episode_bands`` with a mistyped metric say what there
+    is (they raised pyarrow's schema dump and a bare KeyError); ``with_settings`` gives a
+    setting that --set fixed (no table column) the value each cell ran."""
+    from hrljax.core.errors import ResultsError
+    from hrljax.experiment.plots import episode_bands
+
+    out = tmp_path / "r"
+    run_experiment(load_spec(tiny(learner__alpha=[0.05, 0.1]), overrides=["learner.gamma=0.8"]),
+                   RunOptions(out=out, progress=False))
+    ctx = Context.load(out)
+    with pytest.raises(ResultsError, match=r"'rewrd' is not a column .*did you mean 'reward'"):
+        ctx.runs(columns=["rewrd"])
+    runs = ctx.runs(columns=["reward"])
+    with pytest.raises(ResultsError, match=r"'share_y' is not a column .*per_run_stats"):
+        episode_bands(runs, "share_y")
+    summary = pd.read_csv(out / "summary.csv")
+    assert "learner.gamma" not in summary.columns
+    wide = ctx.with_settings(summary, ["learner.gamma", "learner.alpha"])
+    assert wide["learner.gamma"].tolist() == [0.8, 0.8]
+    assert wide["learner.alpha"].tolist() == summary["learner.alpha"].tolist() == [0.05, 0.1]
+    with pytest.raises(ResultsError, match=r"'learner.gama' is not a setting .*did you mean 'learner.gamma'"):
+        ctx.with_settings(summary, ["learner.gama"])

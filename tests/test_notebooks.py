@@ -44,7 +44,9 @@ def images(nb) -> int:
 def test_cq_lambda_notebook(tmp_path):
     small = ["trial.episodes=12", "env.max_actions=30", "learner.cq_lambda.forced_autonomous=2"]
     tiny_run("cq_lambda_vs_q_lambda", tmp_path / "cq", *small, seeds=3)
-    tiny_run("cq_lambda_advisor_sweep", tmp_path / "sweep", "trial.episodes=6", "env.max_actions=20", seeds=1)
+    # narrowed with --set as a user trying it would (a fixed setting is no column of summary.csv)
+    tiny_run("cq_lambda_advisor_sweep", tmp_path / "sweep", "trial.episodes=6", "env.max_actions=20",
+             "advisor.noise=0", "learner.backup=false", seeds=1)
     nb = execute("cq_lambda.ipynb", {"HRLJAX_CQ_RESULTS": str(tmp_path / "cq"),
                                      "HRLJAX_SWEEP_RESULTS": str(tmp_path / "sweep")})
     assert images(nb) >= 2

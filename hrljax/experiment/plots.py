@@ -39,6 +39,12 @@ def episode_bands(runs: pd.DataFrame, metric: str, smoothing: float | None = Non
     With ``smoothing`` (e.g. 0.8, the CQ paper's damping factor), each run's series is
     exponentially smoothed first: ``s_t = smoothing * s_{t-1} + (1 - smoothing) * x_t``.
     """
+    if metric not in runs.columns:
+        from hrljax.core.errors import ResultsError, did_you_mean
+
+        raise ResultsError(f"episode_bands: {metric!r} is not a column of these runs{did_you_mean(metric, runs.columns)}"
+                           "; a ratio or threshold of the tables is one value per run, not per episode: "
+                           "reduce.per_run_stats(ctx, runs) has those")
     df = runs[["cell", "replicate", "episode", metric]].copy()
     if smoothing is not None:
         df[metric] = df.groupby(["cell", "replicate"], sort=False)[metric].transform(

@@ -75,7 +75,28 @@ class Context:
         replicates or other cells keeps those runs on disk, and this leaves them out. For a
         notebook: ``Context.load(folder).runs()`` rather than ``pandas.read_parquet``."""
         cell_ids = {c["cell_id"]: c["index"] for c in self.cells}
+        if columns is not None:
+            known = set(self.metric_info) | set(self.columns) | {"cell_id", "replicate", "episode", "steps"}
+            for col in columns:
+                if col not in known:
+                    raise ResultsError(f"runs(columns=...): {col!r} is not a column of {self.out}'s runs"
+                                       f"{did_you_mean(col, known)}; its metrics: {', '.join(self.metric_info)}")
         return load_runs(self.out, cell_ids, self.record["replicates"], columns)
+
+    def with_settings(self, df: pd.DataFrame, settings: list[str]) -> pd.DataFrame:
+        """``df`` (rows with a ``cell`` column: :meth:`runs`, summary.csv, per-run
+        statistics) with a column per named setting of each row's cell (``"advisor.noise"``),
+        whether or not it is a grid axis here: a setting that ``--set`` fixed is no
+        column of the tables, but every cell still has it."""
+        by_cell = {c["index"]: c["settings"] for c in self.cells}
+        known = {k for st in by_cell.values() for k in st}
+        out = df.copy()
+        for name in settings:
+            if name not in known:
+                raise ResultsError(f"with_settings: {name!r} is not a setting of {self.out}'s cells"
+                                   f"{did_you_mean(name, known)}")
+            out[name] = df["cell"].map(lambda i, n=name: by_cell[int(i)].get(n))
+        return out
 
     @property
     def columns(self) -> list[str]:
@@ -105,12 +126,17 @@ class Context:
             return "episode"
 
     def table_metrics(self) -> list[str]:
+        """The metrics the tables show (``table.metrics``; all the trial's where not given)."""
         return self.table.metrics or list(self.metric_info)
 
     def stat_names(self) -> list[str]:
+        """Every per-run statistic of the tables: metrics, episodes-to-threshold, ratios
+        (the columns of :func:`per_run_stats`, with their windows)."""
         return self.table_metrics() + [t.name for t in self.table.thresholds] + [r.name for r in self.table.ratios]
 
     def better(self, stat: str) -> int:
+        """+1 where more of ``stat`` is better, -1 where less is (time, episodes to a
+        threshold), 0 where neither (a share of advised episodes)."""
         if stat in self.metric_info:
             return int(self.metric_info[stat]["better"])
         for t in self.table.thresholds:
@@ -118,7 +144,11 @@ class Context:
                 return -1  # fewer episodes to a threshold is better
         return 0
 
-    def select(self, where: dict[str, Any], what: str) -> list[dict[str, Any]]:
+    def select(self, where: dict[str, Any], what: str = "select") -> list[dict[str, Any]]:
+        """The cells (dicts of ``index``, ``label``, ``settings``) matching every
+        ``column = value`` of ``where`` (a grid column, e.g. ``"condition"``, or any setting,
+        e.g. ``"learner.alpha"``); ``what`` names the caller in errors. A selection that
+        matches nothing is also kept in ``unmatched`` (the summary's "Left out")."""
         chosen = select_cells(self.cells, self.columns, where, what)
         if not chosen and f"{what} ({_describe(where)})" not in self.unmatched:
             self.unmatched.append(f"{what} ({_describe(where)})")
