@@ -470,3 +470,21 @@ def test_notebook_reads_name_what_exists_and_add_fixed_settings(tmp_path):
     assert wide["learner.alpha"].tolist() == summary["learner.alpha"].tolist() == [0.05, 0.1]
     with pytest.raises(ResultsError, match=r"'learner.gama' is not a setting .*did you mean 'learner.gamma'"):
         ctx.with_settings(summary, ["learner.gama"])
+
+
+def test_paper_rows_say_what_our_number_is_taken_over(tmp_path):
+    """A claim's words name the paper's window ("over 50 episodes"); the row says ours: all 6
+    episodes of these runs, the last 3 (table.last), or the last 2 when re-read with --last 2."""
+    from hrljax.experiment.reduce import write_summary
+
+    claims = [{"claim": "mean time", "metric": "duration_s", "window": "all", "value": 10.4},
+              {"claim": "final time", "metric": "duration_s", "window": "last", "value": 5.9},
+              {"claim": "first reward", "metric": "first_reward", "value": 5}]
+    out = tmp_path / "r"
+    raw = tiny(experiment__replicates=2)
+    raw["paper"] = claims
+    run_experiment(load_spec(raw), RunOptions(out=out, progress=False))
+    over = pd.read_csv(out / "paper_vs_ours.csv")["ours_over"].tolist()
+    assert over == ["all 6 episodes", "last 3 of 6 episodes", "within 6 episodes"]
+    assert "| ours over |" in (out / "summary.md").read_text()
+    assert "| last 2 of 6 episodes |" in write_summary(out, last=2, write=False)

@@ -301,9 +301,20 @@ def claim_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
             inside = None if np.isnan(lo) or np.isnan(hi) else bool(lo <= claim.value <= hi)
             rows.append({"claim": claim.claim, "cell": cell["index"], "where": _describe(cell["label"]),
                          "stat": claim.stat, "window": "" if is_threshold else claim.window, "paper": claim.value,
-                         "ours": ours, "lo": lo, "hi": hi, "ours_is": what, "runs": len(sub),
-                         "paper_inside_interval": inside, "source": claim.source})
+                         "ours": ours, "lo": lo, "hi": hi, "ours_is": what, "ours_over": _window_text(ctx, sub, claim),
+                         "runs": len(sub), "paper_inside_interval": inside, "source": claim.source})
     return pd.DataFrame(rows)
+
+
+def _window_text(ctx: Context, sub: pd.DataFrame, claim: Claim) -> str:
+    """The rows our value is taken over ("last 10 of 50 episodes"), which the claim's own
+    words may not match when a run is shorter (``--set trial.episodes``, ``table --last``)."""
+    if not len(sub):
+        return "-"
+    n = int(sub["n_episodes"].max())
+    if stat_column(ctx, claim.stat, claim.window) == claim.stat:  # episodes to a threshold
+        return f"within {ctx.row_label(n)}"
+    return f"last {min(ctx.table.last, n)} of {ctx.row_label(n)}" if claim.window == "last" else f"all {ctx.row_label(n)}"
 
 
 def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
@@ -533,8 +544,9 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
             verdict = "-" if inside is None or (isinstance(inside, float) and math.isnan(inside)) else (
                 "inside" if inside else "outside")
             rows.append([c["claim"], c["where"], fmt(c["paper"]), f"{fmt_ci(c['ours'], c['lo'], c['hi'])} {c['ours_is']}",
-                         str(c["runs"]), verdict, c["source"]])
-        parts.append(_md_table(["claim", "cell", "paper", "ours", "runs", "paper vs our interval", "source"], rows))
+                         c["ours_over"], str(c["runs"]), verdict, c["source"]])
+        parts.append(_md_table(["claim", "cell", "paper", "ours", "ours over", "runs", "paper vs our interval",
+                                "source"], rows))
         parts += ["", "'inside': the paper's number lies within our 95 % CI of the mean (for episodes to a "
                   "threshold, within our IQR). A CI narrows with the number of runs, so beside hundreds of "
                   "runs a paper's number from one robot run is mostly 'outside' even where its claim (the "
