@@ -132,13 +132,18 @@ def test_resume_refuses_a_folder_made_with_other_run_keys(tmp_path):
 
 
 def test_a_selection_that_matches_nothing_is_named_not_dropped(tmp_path):
+    """A claim on a value the grid never runs is a typo, refused before running; a claim on
+    a value that --set narrowed away is left out of the tables and named there."""
     raw = tiny(learner__alpha=[0.05, 0.1], trial__episodes=2)
     raw["paper"].append({"claim": "a mistyped cell", "metric": "reward", "window": "all", "value": 1.0,
                          "where": {"learner.alpha": 0.07}})
+    with pytest.raises(SpecError, match=r"paper 'a mistyped cell': learner.alpha = 0.07 is none of the values"):
+        run_experiment(load_spec(raw), RunOptions(out=tmp_path / "typo", progress=False))
+    raw["paper"][-1]["where"] = {"learner.alpha": 0.1}
     out = tmp_path / "unmatched"
-    run_experiment(load_spec(raw), RunOptions(out=out, progress=False))
+    run_experiment(load_spec(raw, overrides=["learner.alpha=[0.05]"]), RunOptions(out=out, progress=False))
     text = (out / "summary.md").read_text()
-    assert "## Left out" in text and "paper 'a mistyped cell' (learner.alpha=0.07)" in text
+    assert "## Left out" in text and "paper 'a mistyped cell' (learner.alpha=0.1)" in text
     assert "mean time" in pd.read_csv(out / "paper_vs_ours.csv")["claim"].tolist()  # the others stay
 
 
@@ -488,3 +493,30 @@ def test_paper_rows_say_what_our_number_is_taken_over(tmp_path):
     assert over == ["all 6 episodes", "last 3 of 6 episodes", "within 6 episodes"]
     assert "| ours over |" in (out / "summary.md").read_text()
     assert "| last 2 of 6 episodes |" in write_summary(out, last=2, write=False)
+
+
+def test_a_sweep_given_more_values_reuses_the_folders_runs(tmp_path):
+    """learner.alpha = [0.05, 0.1] then [0.05, 0.1, 0.2] into one folder: the two shared cells
+    keep their runs (bit for bit, not run again), the new one runs, and the tables show the
+    three; narrowed back to [0.1], the folder keeps the others on disk, out of the tables.
+    Another seed shares no run key and is still refused."""
+    from hrljax.core.errors import ResultsError
+
+    out = tmp_path / "sweep"
+    first = run(tmp_path, "sweep", tiny(learner__alpha=[0.05, 0.1], experiment__replicates=2))
+    result = run_experiment(load_spec(tiny(learner__alpha=[0.05, 0.1, 0.2], experiment__replicates=2)),
+                            RunOptions(out=out, progress=False))
+    assert result.skipped_runs == 4 and len(result.timings) == 1 and result.timings[0].runs == 2
+    wide = Context.load(out).runs()
+    again = wide[wide["learner.alpha"] < 0.15].sort_values(["cell_id", "replicate", "episode"]).reset_index(drop=True)
+    pd.testing.assert_frame_equal(again[METRICS], first[METRICS])
+    alone = run(tmp_path, "alone", tiny(learner__alpha=0.2, experiment__replicates=2))
+    new = wide[wide["learner.alpha"] == 0.2].reset_index(drop=True)
+    pd.testing.assert_frame_equal(new[METRICS], alone[METRICS])
+    assert pd.read_csv(out / "summary.csv")["learner.alpha"].tolist() == [0.05, 0.1, 0.2]
+    result = run_experiment(load_spec(tiny(learner__alpha=[0.1], experiment__replicates=2)),
+                            RunOptions(out=out, progress=False))
+    assert result.skipped_runs == 2 and not result.timings
+    assert len(Context.load(out).runs()["cell"].unique()) == 1
+    with pytest.raises(ResultsError, match="different experiment or different settings"):
+        run(tmp_path, "sweep", tiny(learner__alpha=[0.1], experiment__replicates=2, experiment__seed=4))

@@ -131,6 +131,31 @@ def grid_identity(grid: Grid) -> str:
     return hashlib.sha256(body.encode()).hexdigest()
 
 
+def grid_base(grid: Grid) -> str:
+    """What every run of a folder shares, whatever its cell: the seed, the hrljax version and
+    the files the programs read. Folders of equal base whose shared cells have the same run
+    keys hold runs another grid can reuse (a sweep given more values)."""
+    from hrljax import __version__
+
+    body = json.dumps({"seed": grid.spec.seed, "version": __version__, "files": input_files(grid)},
+                      default=repr, sort_keys=True)
+    return hashlib.sha256(body.encode()).hexdigest()
+
+
+def extension(old: dict[str, Any], grid: Grid) -> tuple[int, int, int] | None:
+    """Where ``grid`` may reuse the runs of a folder whose spec.json record is ``old``:
+    ``(shared cells, new cells, cells of the folder not in grid)``; None where it may not
+    (another seed, version or input file, no cell in common, or a shared cell whose run
+    keys differ: another ``pair_over``)."""
+    if old.get("base") != grid_base(grid):
+        return None
+    old_keys = {c["cell_id"]: c["key_id"] for c in old.get("cells", [])}
+    shared = [c for c in grid.cells if c.cell_id in old_keys]
+    if not shared or any(old_keys[c.cell_id] != c.key_id for c in shared):
+        return None
+    return len(shared), len(grid.cells) - len(shared), len(old_keys) - len(shared)
+
+
 def input_files(grid: Grid) -> list[list[str]]:
     """[setting, path, sha256] of every file a program reads (path settings, e.g. a
     replayed human's trace): what the folder's runs were made from."""
@@ -162,6 +187,7 @@ def spec_record(grid: Grid) -> dict[str, Any]:
         "reporting": spec.raw,
         "metrics": metric_records(grid),
         "columns": grid.columns,
+        "base": grid_base(grid),
         "cells": [{"index": c.index, "cell_id": c.cell_id, "key_id": c.key_id, "group": c.group,
                    "label": c.label, "settings": c.settings} for c in grid.cells],
         "groups": [{"index": g.index, "program": g.describe(), "cells": [c.index for c in g.cells],
@@ -197,6 +223,7 @@ class ResultStore:
         self.metric_names = [m["name"] for m in metric_records(grid)]
         identity = grid_identity(grid)
         spec_path = self.out / SPEC
+        self.extends: tuple[int, int, int] | None = None  # (shared, new, left) cells, where the grid changed
         if spec_path.exists():
             old = json.loads(spec_path.read_text())
             if old.get("identity") != identity:
@@ -204,10 +231,13 @@ class ResultStore:
                 if not fresh and not kept:
                     fresh = True  # a run stopped before it saved anything (a bad --max-memory): nothing to lose
                 if not fresh:
+                    self.extends = extension(old, grid)
+                if not fresh and self.extends is None:
                     raise ResultsError(
                         f"{self.out} holds results of a different experiment or different settings "
-                        f"(made from {old.get('source', '?')} with overrides {old.get('overrides', [])}); "
-                        "use another --out, or --fresh to replace them"
+                        f"(made from {old.get('source', '?')} with overrides {old.get('overrides', [])}) that "
+                        "this run cannot reuse (no cell in common, or another seed, hrljax version, input file "
+                        "or pair_over); use another --out, or --fresh to replace them"
                     )
             if fresh:
                 self.clear(old)

@@ -491,6 +491,10 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
                  + (f"; {result.skipped_runs} already done in {out}" if result.skipped_runs else ""))
     for note in grid.notes:
         progress.log(f"  note: {note}")
+    if store.extends is not None:
+        shared, new, left = store.extends
+        progress.log(f"  note: {out} was made with other cells; the {shared} this grid shares with it keep their runs, "
+                     f"{new} are new" + (f", and its {left} others stay on disk, out of these tables" if left else ""))
     if result.skipped_runs:
         made_by = store.earlier_commits() - {environment["git_commit"]}
         if made_by:
@@ -507,7 +511,8 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
                     result.nonfinite_runs += nonfinite
     except KeyboardInterrupt:  # Ctrl-C: what is safe in the folder, for the message
         partial = any(store.partial_dir.glob("*.npz")) if store.partial_dir.exists() else False
-        raise Interrupted(out, len(store.done_runs()), grid.n_runs, partial) from None
+        ours = {(c.cell_id, r) for c in grid.cells for r in range(grid.replicates)}  # not the folder's other runs
+        raise Interrupted(out, len(store.done_runs() & ours), grid.n_runs, partial) from None
     if jax.process_index() == 0:
         meta = dict(environment, finished=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
         meta.update({
