@@ -78,6 +78,11 @@ def run_bench(experiment: str, runs: list[int], numpy_runs: int = 2, episodes: i
         print(f"NumPy baseline (one run at a time, {base['runs']} runs): {base['agent_steps_per_s']:,.0f} agent-steps/s")
     else:
         print("no NumPy baseline (--numpy-runs 0): the 'x NumPy' column is '-'")
+    group = grid.groups[0]
+    timed = f"program 1 ({grid.program_label(group)}), its runs spread over its {len(group.cells)} cell(s)"
+    if len(grid.groups) > 1:
+        timed += f"; the grid's other {len(grid.groups) - 1} program(s) are not timed: narrow it with --set to time one"
+    print(f"timed: {timed}")
     print("slots/s: the horizon's action slots a second, those after a run's episode ended included "
           "(the program steps them, masked)")
     header = f"{'runs':>9} {'compile s':>10} {'run s':>9} {'agent-steps/s':>15} {'slots/s':>14} {'x NumPy':>9}"
@@ -91,7 +96,7 @@ def run_bench(experiment: str, runs: list[int], numpy_runs: int = 2, episodes: i
         shown = f"{ratio:>9.1f}" if base else f"{'-':>9}"
         print(f"{n:>9} {res['compile_s']:>10.1f} {res['run_s']:>9.3f} {rate:>15,.0f} {slots:>14,.0f} {shown}",
               flush=True)
-        rec = {"experiment": spec.name, "overrides": overrides, **res, "agent_steps_per_s": rate,
+        rec = {"experiment": spec.name, "overrides": overrides, "program": grid.program_label(group), **res, "agent_steps_per_s": rate,
                "slots_per_s": slots, "numpy": base, "speedup_vs_numpy": ratio, "env": env_rec}
         records.append(rec)
         if out is not None:

@@ -593,3 +593,20 @@ def test_two_paper_numbers_of_one_value_at_one_episode_are_rings_of_two_sizes(tm
                            f'where = {{ "learner.gamma" = {g} }}\n' for g in (0.5, 0.9)))
     assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o")]) == 0
     assert sizes["curves.png"] == [6, 9]
+
+
+def test_bench_times_one_program_and_says_which(tmp_path, capsys):
+    """``hrljax bench``: a record per size with a positive rate beside the NumPy baseline's,
+    and the line naming the program timed (a grid of two programs times only the first)."""
+    out = tmp_path / "bench.jsonl"
+    assert main(["bench", "q_lambda_bag_shake", "--runs", "2,4", "--numpy-runs", "1", "--episodes", "2",
+                 "--set", "env.n_objects=[3,5]", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "timed: program 1 (env=bag_shake, learner=q_lambda, trial=episodic, env.n_objects=3)" in text
+    assert "the grid's other 1 program(s) are not timed" in text
+    recs = [json.loads(line) for line in out.read_text().splitlines()]
+    assert [r["runs"] for r in recs] == [2, 4]
+    assert all(r["agent_steps"] > 0 and r["agent_steps_per_s"] > 0 and r["speedup_vs_numpy"] > 0 for r in recs)
+    assert recs[0]["program"].endswith("env.n_objects=3")
+    assert main(["bench", "q_lambda_bag_shake", "--runs", "2,x"]) == 2
+    assert "--runs '2,x': expected comma-separated numbers" in capsys.readouterr().err

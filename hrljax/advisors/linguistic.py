@@ -6,6 +6,10 @@ keep current, slightly increase, significantly increase. One piece of advice is
 therefore a 2 x 3 grid of option indices (rows: Centre, Swing; columns: X, Y, Z; values
 0..4 in the order just listed, ``KEEP = 2``). What the options do to the Q table is the
 learner's business (:mod:`hrljax.learners.cq_lambda`); an advisor only chooses options.
+There an option scales the values it names (``Q + c max(|Q|, advice_floor)``, the paper's
+relative rule at ``advice_floor = 0``), so advice changes nothing while those values are
+still 0: in short runs whose first rewards come late, every advisor gives the same runs
+(``learner.advice_floor > 0`` lets advice act on unvalued moves).
 
 One parametrised family. ``kind`` (a dynamic choice, so a vmappable grid axis) picks the
 base strategy, and three dynamic knobs that apply to every kind turn it into the other
@@ -131,7 +135,8 @@ class LinguisticAdvisor(Advisor):
 
     name = "linguistic"
     schema = linguistic_schema()
-    summary = "Centre/Swing Control per axis (CQ paper Sec. 4.3): expert, noisy, lazy, random, adversarial, keep"
+    summary = ("Centre/Swing Control per axis (CQ paper Sec. 4.3): expert, noisy, lazy, random, adversarial, keep; "
+               "its options scale Q relatively, so they move no value still 0 (learner.advice_floor)")
 
     def init(self, key, aparams) -> LinguisticState:
         del key, aparams
