@@ -83,7 +83,8 @@ def test_dqn_table_notebook(tmp_path):
 
 @pytest.mark.slow
 def test_bag_knot_notebook(tmp_path):
-    tiny_run("q_lambda_bag_shake", tmp_path / "q", "trial.episodes=4", "env.max_actions=20")
+    # a sweep as a user makes one: 4 cells, 5 panels in two rows
+    tiny_run("q_lambda_bag_shake", tmp_path / "q", "trial.episodes=4", "env.max_actions=20", "learner.alpha=[0.05,0.1]")
     tiny_run("q_lambda_bag_shake_mjx", tmp_path / "mjx", "trial.episodes=2", "env.max_actions=3", seeds=1)
     nb = execute("bag_knot.ipynb", {"HRLJAX_Q_BAG_RESULTS": str(tmp_path / "q"),
                                     "HRLJAX_MJX_BAG_RESULTS": str(tmp_path / "mjx")})
@@ -93,7 +94,7 @@ def test_bag_knot_notebook(tmp_path):
     assert (tmp_path / "mjx" / "learned_policy_mjx.png").stat().st_size > 20_000
 
 
-def test_a_notebook_finds_its_results_or_says_what_to_run(tmp_path, monkeypatch):
+def test_a_notebook_finds_its_results_or_says_what_to_run(tmp_path, monkeypatch, capsys):
     from hrljax.core.errors import ResultsError
     from hrljax.experiment.results import results_folder
 
@@ -101,10 +102,12 @@ def test_a_notebook_finds_its_results_or_says_what_to_run(tmp_path, monkeypatch)
     with pytest.raises(ResultsError, match="run `hrljax run q_lambda_bag_shake` first.*HRLJAX_SOME_RESULTS"):
         results_folder("q_lambda_bag_shake", "HRLJAX_SOME_RESULTS", root=tmp_path)
     (tmp_path / "q_lambda_bag_shake").mkdir()
-    (tmp_path / "q_lambda_bag_shake" / "spec.json").write_text("{}")
+    (tmp_path / "q_lambda_bag_shake" / "spec.json").write_text('{"name": "q_lambda_bag_shake"}')
     assert results_folder("q_lambda_bag_shake", "HRLJAX_SOME_RESULTS", root=tmp_path) == tmp_path / "q_lambda_bag_shake"
+    assert capsys.readouterr().out == ""
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
-    (elsewhere / "spec.json").write_text("{}")
+    (elsewhere / "spec.json").write_text('{"name": "itbf_wall_following"}')
     monkeypatch.setenv("HRLJAX_SOME_RESULTS", str(elsewhere))
     assert results_folder("q_lambda_bag_shake", "HRLJAX_SOME_RESULTS", root=tmp_path) == elsewhere
+    assert "holds the results of experiment 'itbf_wall_following', read here as 'q_lambda_bag_shake'" in capsys.readouterr().out

@@ -390,6 +390,9 @@ def results_folder(name: str, env_var: str | None = None, root: Path = Path(".."
     if not (path / "spec.json").exists():
         raise ResultsError(f"{path} has no results: run `hrljax run {name}` first"
                            + (f" (or set {env_var} to a results folder)" if env_var else ""))
+    made = json.loads((path / "spec.json").read_text()).get("name")
+    if made != name:  # a copy of the experiment under another name may be meant; say what is read
+        print(f"note: {path} holds the results of experiment {made!r}, read here as {name!r}'s")
     return path
 
 
