@@ -114,7 +114,8 @@ def cmd_show(args) -> int:
     print(f"\n{len(grid.cells)} cells x {spec.replicates} replicates = {grid.n_runs} runs, "
           f"{len(grid.groups)} compiled program(s), seed {spec.seed}")
     for a in grid.axes:
-        print(f"  axis {a.path}: {json.dumps(list(a.values), default=str)}")
+        column = f" (column '{a.column}' of the tables)" if a.column != a.path else ""
+        print(f"  axis {a.path}{column}: {json.dumps(list(a.values), default=str)}")
     for cond in spec.conditions:
         sets = [f"{kind}.{k} = {json.dumps(v, default=str)}" for kind in COMPONENT_KINDS
                 for k, v in cond.get(kind, {}).items()]
