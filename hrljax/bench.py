@@ -96,8 +96,9 @@ def run_bench(experiment: str, runs: list[int], numpy_runs: int = 2, episodes: i
         shown = f"{ratio:>9.1f}" if base else f"{'-':>9}"
         print(f"{n:>9} {res['compile_s']:>10.1f} {res['run_s']:>9.3f} {rate:>15,.0f} {slots:>14,.0f} {shown}",
               flush=True)
-        rec = {"experiment": spec.name, "overrides": overrides, "program": grid.program_label(group), **res, "agent_steps_per_s": rate,
-               "slots_per_s": slots, "numpy": base, "speedup_vs_numpy": ratio, "env": env_rec}
+        rec = {"experiment": spec.name, "overrides": overrides, "program": grid.program_label(group), **res,
+               "agent_steps_per_s": rate, "slots_per_s": slots, "numpy": base, "speedup_vs_numpy": ratio,
+               "env": env_rec}
         records.append(rec)
         if out is not None:
             with open(out, "a") as f:

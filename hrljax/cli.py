@@ -138,7 +138,8 @@ def cmd_show(args) -> int:
                 val = cell.settings[f"{kind}.{s.name}"]
                 swept = any(a.kind == kind and a.key == s.name for a in grid.axes)
                 tag = "static " if s.static else ""
-                print(f"  {s.name:<20} = {json.dumps(val, default=str):<12} {'(grid axis) ' if swept else ''}{tag}{s.allowed()}"
+                shown = json.dumps(val, default=str)
+                print(f"  {s.name:<20} = {shown:<12} {'(grid axis) ' if swept else ''}{tag}{s.allowed()}"
                       f"{'; ' + s.unit if s.unit else ''}. {s.doc}" + (f" [{s.source}]" if s.source else ""))
     if spec.claims:
         print("\nthe paper's numbers:")

@@ -214,7 +214,6 @@ def resolve(spec: ExperimentSpec) -> Grid:
     # condition entries: validated like section settings, applied per cell below
     cond_values: dict[str, list[tuple[str, str, Any]]] = {}
     axis_paths = {(kind, comp, key) for _, kind, comp, key, _, is_axis in checked if is_axis}
-    set_paths = {o.split("=", 1)[0].strip() for o in spec.overrides}
     for cond in spec.conditions:
         vals = []
         for kind in COMPONENT_KINDS:
@@ -225,7 +224,7 @@ def resolve(spec: ExperimentSpec) -> Grid:
                 if any(k == kind and ky == key for k, _, ky in axis_paths):  # [kind] or [kind.component]
                     raise SpecError(f"{path} is also a grid axis; set it in one place")
                 overridden = [p for p in (f"{kind}.{key}", *(f"{kind}.{c}.{key}" for c in choices[kind]))
-                              if p in set_paths]
+                              if p in spec.set_paths]
                 if overridden:  # a condition's value wins over its section's: --set would miss this condition
                     raise SpecError(f"--set {overridden[0]}: condition '{cond['name']}' sets {kind}.{key} itself, "
                                     "and a condition's value wins over its section's, so --set would change only "

@@ -42,7 +42,8 @@ def episode_bands(runs: pd.DataFrame, metric: str, smoothing: float | None = Non
     if metric not in runs.columns:
         from hrljax.core.errors import ResultsError, did_you_mean
 
-        raise ResultsError(f"episode_bands: {metric!r} is not a column of these runs{did_you_mean(metric, runs.columns)}"
+        raise ResultsError(f"episode_bands: {metric!r} is not a column of these runs"
+                           f"{did_you_mean(metric, runs.columns)}"
                            "; a ratio or threshold of the tables is one value per run, not per episode: "
                            "reduce.per_run_stats(ctx, runs) has those")
     df = runs[["cell", "replicate", "episode", metric]].copy()

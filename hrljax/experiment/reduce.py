@@ -314,7 +314,9 @@ def _window_text(ctx: Context, sub: pd.DataFrame, claim: Claim) -> str:
     n = int(sub["n_episodes"].max())
     if stat_column(ctx, claim.stat, claim.window) == claim.stat:  # episodes to a threshold
         return f"within {ctx.row_label(n)}"
-    return f"last {min(ctx.table.last, n)} of {ctx.row_label(n)}" if claim.window == "last" else f"all {ctx.row_label(n)}"
+    if claim.window == "last":
+        return f"last {min(ctx.table.last, n)} of {ctx.row_label(n)}"
+    return f"all {ctx.row_label(n)}"
 
 
 def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:

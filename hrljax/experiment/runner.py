@@ -554,10 +554,9 @@ def check_where_values(spec: ExperimentSpec, grid: Grid, where: dict[str, Any], 
     """A selection's value that no run of this experiment could take: a condition the file does
     not define, or a value outside a grid axis that no ``--set`` changed. (An axis narrowed
     with ``--set`` may leave a claim no cell; the tables then leave it out, saying so.)"""
-    set_paths = {o.split("=", 1)[0].strip() for o in spec.overrides}
     for col, want in where.items():
         for a in grid.axes:
-            if a.column != col or a.path in set_paths or f"{a.kind}.{a.key}" in set_paths:
+            if a.column != col or a.path in spec.set_paths or f"{a.kind}.{a.key}" in spec.set_paths:
                 continue
             if not any(v == want for v in a.values):
                 hint = did_you_mean(want, [str(v) for v in a.values]) if isinstance(want, str) else ""

@@ -169,6 +169,11 @@ class ExperimentSpec:
     min_chunk_cpu: int | None = None
     checkpoint_every: int | None = None
 
+    @property
+    def set_paths(self) -> set[str]:
+        """The dotted settings that ``--set`` gave (``"learner.alpha"``)."""
+        return {o.split("=", 1)[0].strip() for o in self.overrides}
+
 
 # -- finding experiment files ---------------------------------------------------------
 
