@@ -309,7 +309,7 @@ def claim_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
 def _window_text(ctx: Context, sub: pd.DataFrame, claim: Claim) -> str:
     """The rows our value is taken over ("last 10 of 50 episodes"), which the claim's own
     words may not match when a run is shorter (``--set trial.episodes``, ``table --last``)."""
-    if not len(sub):
+    if not len(sub) or "n_episodes" not in sub:
         return "-"
     n = int(sub["n_episodes"].max())
     if stat_column(ctx, claim.stat, claim.window) == claim.stat:  # episodes to a threshold
