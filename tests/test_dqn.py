@@ -121,7 +121,6 @@ def test_the_leg_follows_eqs_1_and_2_within_its_reach():
     assert float(moved) == pytest.approx(20.0, rel=1e-4) and float(nao_leg.hip_height(k2)) == pytest.approx(h0 + 20, rel=1e-5)
     k3, moved = nao_leg.move_hip(knee, 200.0)  # beyond a straight leg
     assert float(moved) == pytest.approx(hi - h0, rel=1e-4) and float(k3) == pytest.approx(np.pi, abs=1e-3)
-    assert float(nao_leg.hip_and_ankle(k2)) == pytest.approx((np.pi - float(k2)) / 2)
 
 
 def test_the_matching_action_balances_every_tilt_and_others_do_not():

@@ -161,6 +161,7 @@ class Oracle(Advisor):
         return Advice(action=a_h.astype(jnp.int32), accepts=u_accept < ap["p_accept"])
 
     def after_action(self, key, ctx: AfterAction, ap) -> Response:
+        """The human's feedback on the action just taken (Eq. 2) and their undoing of it (Eq. 5)."""
         u_gate, u_flip, u_coin, u_undo = jax.random.uniform(key, (4,))
         view, a = ctx.view, ctx.action
         is_best = view.advantage[a] >= -ap["equal_margin"]
@@ -176,7 +177,7 @@ class Oracle(Advisor):
         ))
         feedback = jnp.where(in_doubt & ~ap["myopic"], unsure, judged)
         feedback = jnp.where(u_gate < ap["p_feedback"], feedback, 0.0)
-        undo = ~ctx.terminal & ~is_best & ~in_doubt & (u_undo < ap["p_undo"])
+        undo = ~ctx.terminal & ~is_best & ~in_doubt & (u_undo < ap["p_undo"])  # Eq. 5's state modification
         new_state = jnp.where(undo, ctx.obs, -1)
         return Response(feedback=feedback.astype(jnp.float32), new_state=new_state.astype(jnp.int32))
 

@@ -110,7 +110,7 @@ def wall_follow_schema() -> Schema:
         Float("speed_m_s", SPEED_M_S, lo=0.0, hi=2.0, lo_open=True, unit="m/s", source=src,
               doc="constant linear velocity (15.24 cm/s)"),
         Float("control_period_s", 0.3, lo=0.01, hi=5.0, unit="s", source=src,
-              doc="time between motor commands, T of Eqs. 2-6"),
+              doc="time between motor commands, T of Eqs. 2-4"),
         Float("robot_radius_m", 0.25, lo=0.05, hi=0.5, unit="m", source="assumption (Pioneer 3DX footprint)",
               doc="radius of the robot's disc for collisions"),
         Float("wall_distance_m", 0.6, lo=0.3, hi=0.9, unit="m", source="assumption",

@@ -253,7 +253,7 @@ def apply_commands(q, advice, hp):
 def moving_success(rewards, hp):
     """L_ave of Eq. 4 over the first ``window`` entries of ``rewards`` (most recent first)."""
     in_window = jnp.arange(rewards.shape[0]) < hp["window"]
-    wins = in_window & (rewards > hp["success_reward"])
+    wins = in_window & (rewards > hp["success_reward"])  # S_i of Eq. 5
     return jnp.sum(wins.astype(jnp.float32)) / jnp.asarray(hp["window"], jnp.float32)
 
 

@@ -37,7 +37,7 @@ def boltzmann(u, logits):
 def epsilon_greedy(u, q_row, allowed, epsilon):
     """epsilon-greedy over ``allowed`` from ``1 + A`` uniforms ``u``: with probability
     ``epsilon`` uniformly among all allowed actions, else uniformly among the allowed
-    Q-best ones (MINT-RL Alg. 4 lines 9-21). Returns the action and whether it is a
+    Q-best ones (Eq. 9's argmax; MINT-RL Alg. 4 lines 9-21). Returns the action and whether it is a
     Q-best allowed action."""
     best = best_actions(q_row, allowed)
     action = pick(u[1:1 + q_row.shape[0]], jnp.where(u[0] < epsilon, allowed, best))

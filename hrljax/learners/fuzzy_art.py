@@ -55,7 +55,7 @@ def empty(capacity: int, size: int) -> ArtNet:
 
 
 def activation(net: ArtNet, I):
-    """Eq. 9 for every state (``-inf`` for unused rows) and ``|I ^ w_j|`` (Eq. 10)."""
+    """Eq. 9 for every state (``-inf`` for unused rows) and ``|I ^ w_j|`` (Eqs. 10-11)."""
     match = jnp.sum(jnp.minimum(I[None, :], net.w), axis=-1)
     T = match / jnp.maximum(net.norm, 1e-30)
     used = jnp.arange(net.w.shape[0]) < net.n

@@ -22,7 +22,8 @@ with T the control period. Instead of one policy it runs an *ensemble*:
   (a new state gets ``[a_t, a_t]``). After every ``transfer_every`` punishments the oldest
   observation policy joins the decision pool.
 
-Learning (Sec. IV.A, the numbered algorithm). Every control step pushes ``(s^l_t for all
+Learning (Sec. IV.A, the numbered algorithm; it replaces the one-step update of Eqs. 5-6,
+which is not implemented). Every control step pushes ``(s^l_t for all
 l, a_t, u)`` onto the experience set, ``u`` being the ensemble's estimate for this step
 (step 4: ``u = -50 T ln(-sum_l d_l(a_t) Q^l / sum_l d_l(a_t))`` over the decision
 policies). Then, with the human's reinforcement ``r_t`` of the step:
@@ -146,7 +147,7 @@ def tbf_of(q, dt):
 
 
 def tbf_targets(u, m, start, lam, dt, next_state):
-    """f32[M]: ``X_k`` for k < m, by ``X_{m-1} = start``, ``X_k = lam (X_{k+1} + T) + (1 -
+    """f32[M]: ``X_k`` for k < m (Eq. 4's recursion), by ``X_{m-1} = start``, ``X_k = lam (X_{k+1} + T) + (1 -
     lam) u_j`` (steps 8a and 9a-i) with ``j = k + 1`` (``next_state``: the estimate of the
     state that followed) or ``j = k`` (its own); 0 for k >= m."""
     boot = jnp.where(next_state, jnp.roll(u, -1), u)
@@ -212,7 +213,7 @@ class Itbf(Learner):
         ends = jax.random.randint(k_int, (L, 2), 0, num_actions)
         q_new = jax.random.uniform(k_q, (L,), jnp.float32, hp["q_init_lo"], hp["q_init_hi"])
         rows = jnp.arange(L)
-        new_dec = created & ls.decision
+        new_dec = created & ls.decision  # a new decision state's random action interval (Eq. 7)
         lo = ls.lo.at[rows, s].set(jnp.where(new_dec, jnp.min(ends, axis=1), ls.lo[rows, s]))
         hi = ls.hi.at[rows, s].set(jnp.where(new_dec, jnp.max(ends, axis=1), ls.hi[rows, s]))
         q = ls.q.at[rows, s].set(jnp.where(created, q_new, ls.q[rows, s]))
@@ -244,7 +245,7 @@ class Itbf(Learner):
         learns = ls.decision | hp["evaluate_observers"]
         d = learns & (a >= ls.lo[rows, s]) & (a <= ls.hi[rows, s])
         qs = ls.q[rows, s]
-        return ls.q.at[rows, s].set(qs + rate * d * (-jnp.exp(-target) - qs))
+        return ls.q.at[rows, s].set(qs + rate * d * (-jnp.exp(-target) - qs))  # towards Eq. 2's Q of the target
 
     def reinforce(self, key, ls: ItbfState, punished, dt, hp):
         """Steps 6-9 with the human's reinforcement of the step just taken (``punished``:

@@ -181,7 +181,8 @@ class Mint(Learner):
         # line 17 runs a_pi; Secs. 3.5, 4.2 read as a Q-best action (module docstring)
         a_q = draws.pick(u[1:], q_best)
         alternative = jnp.where(hp["questioned_action"] == Q_GREEDY, a_q, a_pi)
-        action = jnp.where(overridden, alternative, jnp.where(suggested, a_h_safe, a_pi))  # lines 10, 17, 19, 21, 23
+        # Eq. 1, the arbitration (Alg. 1 lines 10, 17, 19, 21, 23)
+        action = jnp.where(overridden, alternative, jnp.where(suggested, a_h_safe, a_pi))
         return Resolution(action=action.astype(jnp.int32), executed=a_h != REJECT, questioned=questioned)
 
     # -- learning ---------------------------------------------------------------------

@@ -134,7 +134,7 @@ class QLambda(Learner):
         """One step of Fig. 3; a no-op when ``tr.valid`` is False."""
         num_actions = ls.q.shape[1]
         bootstrap = jnp.where(tr.terminal, 0.0, masked_max(ls.q[tr.next_obs], tr.next_mask))
-        delta = tr.reward + hp["gamma"] * bootstrap - ls.q[tr.obs, tr.action]
+        delta = tr.reward + hp["gamma"] * bootstrap - ls.q[tr.obs, tr.action]  # CQ Eq. 3's error (knot Eq. 1)
         # e(s, a) <- e(s, a) + 1: the pair's live slot, or the lightest (empty) one
         sa = tr.obs * num_actions + tr.action
         live = (ls.trace_sa == sa) & (ls.trace_w > 0.0)

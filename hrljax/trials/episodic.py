@@ -189,7 +189,7 @@ class EpisodicTrial(Trial):
             obs, best = env.probes(key, ep)
             mask = jnp.ones(env.spec.num_actions, bool)  # probes test the policy over every action
             acts = jax.vmap(lambda o: learner.greedy(lstate, o, mask))(obs)
-            correct = (acts == best).astype(jnp.float32)
+            correct = (acts == best).astype(jnp.float32)  # table-balancing paper's Eq. 9 (precision)
             return fsum(correct) / correct.shape[0], jnp.min(correct)
 
         def init(run_key, params):

@@ -153,7 +153,7 @@ class MintTrial(Trial):
                                 a, jnp.bool_(True), nmask, executed)
                 ls = learner.update(ls, tr, lp)  # line 27
                 ls = learner.advise_update(ls, obs, a_pi, advice.action, a, feedback, active)  # line 28
-                modify = executed & ~terminal & (response.new_state >= 0)  # lines 29-32
+                modify = executed & ~terminal & (response.new_state >= 0)  # Eq. 5, lines 29-32
                 nes = tree_where(modify, env.set_state(nes, response.new_state, ep), nes)
                 nobs = jnp.where(modify, response.new_state, nobs)
                 gate, egate = active.astype(jnp.float32), executed.astype(jnp.float32)

@@ -21,7 +21,7 @@ What is simulated, step by step (one step = one action = one point-to-point move
    far as possible"): a quick short move barely swings the load, a long one swings it
    far, and a swing kept going along Y keeps pulling the handles apart.
 3. The knot (knot paper Sec. V, :mod:`hrljax.envs.bag_shake.knot`). At every sub-step
-   the objects' acceleration gives the excess force ``E`` of Eqs. 9 and 15-17, and the
+   the objects' acceleration gives the excess force ``E`` of knot Eqs. 9 and 15-17, and the
    knot slips by ``ds/dt = c E+ - s / tau`` (solved exactly per sub-interval for the
    interval's mean excess); it opens for good when the slip reaches the knot
    half-length ``l``, at the end of that sub-interval.
@@ -30,20 +30,20 @@ What is simulated, step by step (one step = one action = one point-to-point move
    gravity empties an open bag within about a second, shaking helps objects out), then
    falls ``drop_height_m`` (0.5 m, the paper's shaking position) onto the table in
    ``sqrt(2 h / g)`` s.
-5. The reward (Eq. 7). A digital scale is read every ``scale_period_s`` (0.25 s); an
+5. The reward (CQ Eq. 7). A digital scale is read every ``scale_period_s`` (0.25 s); an
    object that has landed by reading ``j`` at time ``t_j`` adds ``1 / t_j`` to the
    reward, with ``t_j`` in units of ``reward_time_unit_s``. The episode ends when the
-   scale has registered every object (T of Eq. 7, reported as ``duration_s``) or after
+   scale has registered every object (T of CQ Eq. 7, reported as ``duration_s``) or after
    ``max_actions`` actions (100), whichever is first. When the learner receives R_n is
    ``reward_timing``: ``"episode_end"`` (default) pays R_n with the episode's last step
    and 0 before, as the CQ paper describes its learner ("At the end of the learning
    episode the robot agent receives a numerical reward", Sec. 3; "performs a high
    number of state-action transitions and only then evaluates its performance and
-   reward", Sec. 6); ``"per_reading"`` pays each step the part of Eq. 7 the scale read
+   reward", Sec. 6); ``"per_reading"`` pays each step the part of CQ Eq. 7 the scale read
    during it (the knot paper's "the reward function is updated when a falling object
    event is detected", Sec. I). Either way an episode's rewards sum to R_n exactly.
 
-Reading of Eq. 7's time unit. With ``t_j`` in seconds, Eq. 7 can never exceed
+Reading of CQ Eq. 7's time unit. With ``t_j`` in seconds, CQ Eq. 7 can never exceed
 5 / 0.25 s = 20, yet the CQ paper's success threshold is R-bar = 20 (Eq. 5) and it
 reports mean rewards of 28.8 and 47.2: the paper's rewards are only possible with
 ``t_j`` in minutes (five objects out by 6 s gives 5 / 0.1 = 50, beside the paper's
@@ -113,13 +113,13 @@ def bag_shake_schema() -> Schema:
               doc="zeta: damping ratio of the bag's swing"),
         Float("friction", 0.6, lo=0.0, hi=10.0, source="assumption",
               doc="friction coefficient mu between the handles; above the static "
-                  "threshold 1/(2 cos alpha) = 0.53 so the hanging bag stays closed (Eq. 6)"),
+                  "threshold 1/(2 cos alpha) = 0.53 so the hanging bag stays closed (knot Eq. 6)"),
         Float("friction_sd", 0.05, lo=0.0, hi=2.0, source="assumption",
               doc="log-normal spread of mu from episode to episode (the bag is re-tied)"),
         Float("handle_angle_deg", 20.0, lo=0.0, hi=90.0, lo_open=True, hi_open=True,
-              unit="deg", source="assumption", doc="alpha: handle angle from the vertical (Eq. 4)"),
+              unit="deg", source="assumption", doc="alpha: handle angle from the vertical (knot Eq. 4)"),
         Float("sector_angle_deg", 15.0, lo=0.0, hi=90.0, hi_open=True, unit="deg",
-              source="assumption", doc="theta: spread of the handle stripes (Eqs. 11-12, 'small')"),
+              source="assumption", doc="theta: spread of the handle stripes (knot Eqs. 11-12, 'small')"),
         Float("knot_axis_deg", 0.0, lo=-180.0, hi=180.0, unit="deg", source="knot paper Sec. VII",
               doc="direction of the knot in the horizontal plane, from Y towards X "
                   "(0: along Y, as the paper ties it)"),
@@ -145,8 +145,8 @@ def bag_shake_schema() -> Schema:
               doc="interval between scale readings"),
         Choice("reward_timing", "episode_end", ("episode_end", "per_reading"), source="CQ paper Secs. 1, 3",
                doc="when the learner receives R_n: all at the episode's end, or as the scale reads it"),
-        Float("reward_time_unit_s", 60.0, lo=0.0, lo_open=True, unit="s", source="reading of Eq. 7",
-              doc="unit of t_j in Eq. 7 (minutes; see module doc)"),
+        Float("reward_time_unit_s", 60.0, lo=0.0, lo_open=True, unit="s", source="reading of CQ Eq. 7",
+              doc="unit of t_j in CQ Eq. 7 (minutes; see module doc)"),
         # -- settings of the MJX backend only (hrljax.envs.bag_shake.mjx) --
         Int("mjx_substeps", 48, lo=2, hi=4096, static=True, keyed=False, source="numerics",
             doc="physics steps per action, of equal length (mjx backend): 3.3-6.9 ms at the defaults; "
@@ -205,7 +205,7 @@ class BagState:
     open_s: jax.Array  # time the knot opened (inf: still closed)
     hazard: jax.Array  # cumulative leaving hazard since the knot opened
     leave_s: jax.Array  # f32[n_objects] time each object left the bag (inf: still in)
-    read_reward: jax.Array  # Eq. 7 read by the scale so far this episode
+    read_reward: jax.Array  # CQ Eq. 7 read by the scale so far this episode
     step: jax.Array  # int32 actions taken
     noise: EpisodeNoise
 
@@ -231,7 +231,7 @@ def move_phases(delta_m, speed, accel, dwell):
 
 def deliver_reward(read, read_total, ended, p):
     """What the learner receives this step (``reward_timing``, see module doc): the part of
-    Eq. 7 read now, or 0 until the episode's last step and then all of R_n."""
+    CQ Eq. 7 read now, or 0 until the episode's last step and then all of R_n."""
     at_end = jnp.where(ended, read_total, 0.0)
     return jnp.where(p["reward_timing"] == PER_READING, read, at_end)
 
@@ -261,7 +261,7 @@ class KinematicBagShake(Env):
     schema = bag_shake_schema()
     summary = "knotted bag shaken by a fixed-arm robot (19 gripper states)"
     metrics = (
-        MetricSpec("duration_s", "last", "time to empty the bag (T of Eq. 7)", "s", -1),
+        MetricSpec("duration_s", "last", "time to empty the bag (T of CQ Eq. 7)", "s", -1),
         MetricSpec("objects_out", "last", "objects registered by the scale", "", +1),
         MetricSpec("success", "last", "the bag was emptied within the horizon", "", +1),
         MetricSpec("knot_opened", "last", "the knot opened during the episode", "", +1),
@@ -389,7 +389,7 @@ class KinematicBagShake(Env):
             hazard = hazard_end
             t = t + dt
 
-        # the scale (Eq. 7): an object is registered at the first reading after it lands
+        # the scale (CQ Eq. 7): an object is registered at the first reading after it lands
         period = p["scale_period_s"]
         land = leave + jnp.sqrt(2.0 * p["drop_height_m"] / G)
         reg = jnp.where(jnp.isfinite(land), jnp.ceil(land / period - 1e-6) * period, jnp.inf)

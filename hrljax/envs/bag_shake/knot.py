@@ -75,16 +75,19 @@ def knot_frame(knot_axis_deg):
 
 
 def load_force(mass_kg, acc):
-    """``F = m (a - g_vec)`` in newtons: what the handles must supply to the objects."""
+    """``F = m (a - g_vec)`` in newtons: what the handles must supply to the objects
+    (Newton's law, Eqs. 13-14)."""
     return mass_kg * (acc + jnp.asarray([0.0, 0.0, G], jnp.float32))
 
 
 def pulling_tension(force, alpha_rad, theta_rad, u, v):
-    """Tension of the more loaded handle in newtons (Eqs. 13-14, see module doc)."""
+    """Tension of the more loaded handle in newtons: the module's two-handle model of the
+    load ``F`` (module doc), which for a static load is Eqs. 3-4."""
     f_z = jnp.maximum(force[2], 0.0)
+    # the sideways pull: along the knot, and across it through the handles' spread (Eqs. 11-12)
     f_side = jnp.abs(dot3(force, u)) + jnp.sin(theta_rad) * jnp.abs(dot3(force, v))
     f_side = jnp.where(force[2] > 0.0, f_side, 0.0)  # a detached load pulls on nothing
-    return f_z / (2.0 * jnp.cos(alpha_rad)) + f_side / (2.0 * jnp.sin(alpha_rad))
+    return f_z / (2.0 * jnp.cos(alpha_rad)) + f_side / (2.0 * jnp.sin(alpha_rad))  # Eqs. 3-4 in its first term
 
 
 def holding_force(force, mu, preload_n):

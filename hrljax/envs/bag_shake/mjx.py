@@ -2,7 +2,7 @@
 
 Same task, contract, spec (19 states, 19 actions), metrics and ``info`` keys as the
 kinematic backend (:mod:`hrljax.envs.bag_shake.kinematic`, whose module docstring
-describes the task and the reading of Eq. 7); what changes is that the gripper, the
+describes the task and the reading of CQ Eq. 7); what changes is that the gripper, the
 bag's swing, the objects' fall and the table's scale are simulated by MuJoCo MJX
 (model: ``bag_shake.xml``), and the knot model of :mod:`hrljax.envs.bag_shake.knot`
 is driven by the accelerations and constraint forces of that simulation.
@@ -36,7 +36,7 @@ the handles' force on the objects still held is ``F = sum_k m_k (a_k - g_vec)``
 (:func:`knot.load_force` of each object's simulated acceleration ``a_k``, MuJoCo's
 ``qacc`` of its slide joints; the same force is the ``connect`` constraints' force,
 ``qfrc_constraint``, which the tests check). :func:`knot.excess_force` turns it into the
-excess ``E`` of Eqs. 9 and 15-17 (knot axis ``knot_axis_deg`` from Y, friction ``mu``
+excess ``E`` of knot Eqs. 9 and 15-17 (knot axis ``knot_axis_deg`` from Y, friction ``mu``
 and length ``l`` drawn per episode exactly as in the kinematic backend), and the slip
 follows ``ds/dt = c E+ - s / tau``, solved exactly over each physics step for that
 step's ``E`` (:func:`knot.slip_after`). The knot opens, for good, when the slip
@@ -51,15 +51,15 @@ backend, so a run key gives the same knot on both). An object leaving has its
 ``connect`` switched off (``eq_active``) and falls under MJX physics, starting with the
 velocity the bag gave it.
 
-The scale (Eq. 7). The table's vertical force on each released object is its contact
+The scale (CQ Eq. 7). The table's vertical force on each released object is its contact
 force, ``qfrc_constraint`` of its vertical slide joint (nothing else constrains a
 released object); the scale is read every ``scale_period_s`` (at the first physics step
 ending at or after ``t_j = j * period``) and reports the mean force since the previous
 reading, as a digital scale averages. An object is registered at the first reading
 whose mean force on it is at least half its weight (a landed object presses with its
 full weight; the impact only adds), and stays registered (the weight of objects resting
-on the table only grows). ``W_j - W_{j-1}`` of Eq. 7 is then ``w`` times the number of
-objects registered at reading ``j``, so the reward is Eq. 7 exactly as the kinematic
+on the table only grows). ``W_j - W_{j-1}`` of CQ Eq. 7 is then ``w`` times the number of
+objects registered at reading ``j``, so the reward is CQ Eq. 7 exactly as the kinematic
 backend reads it (``t_j`` in ``reward_time_unit_s``, minutes), and the episode ends
 when the scale has registered every object (``duration_s`` = that reading's time) or
 after ``max_actions`` actions.
@@ -122,14 +122,14 @@ loop; its tracking error at 10 m/s^2 with feed-forward is about 1 mm).
 Readings of the papers, and what the simulation says about them:
 
 * The knot's frame. ``F`` is split along the knot axis, across it and vertically in the
-  world (robot) frame, as Eqs. 7-17 write it and as the kinematic backend does, not in
+  world (robot) frame, as knot Eqs. 7-17 write it and as the kinematic backend does, not in
   the frame of the swinging bag: a bag that can only pull would, in its own frame, carry
   no sideways force at all, and the paper's analysis would not apply.
 * The bag is a rigid pendulum (two hinges), i.e. a taut bag. It cannot go slack, which
   only matters for downward accelerations beyond g (at the default 10 m/s^2 the holds
   push with 2 % of the objects' weight, and the knot model ignores a negative load,
-  Eq. 8's ``max[., 0]``).
-* Eq. 6 is reproduced by the simulated forces: the hanging bag's load is the objects'
+  knot Eq. 8's ``max[., 0]``).
+* Knot Eq. 6 is reproduced by the simulated forces: the hanging bag's load is the objects'
   weight to 0.2 %, and with pure Coulomb sliding (no preload, no spring-back) the bag
   opens iff ``mu < 1 / (2 cos alpha)`` over a mu x alpha sweep (tests). With the
   default slip model a hanging knot also needs ``c E tau > l`` to open.
@@ -137,7 +137,7 @@ Readings of the papers, and what the simulation says about them:
   motion scales pull and normal load together); turning the knot by 90 deg turns the
   best axis with it (tests).
 * Section V's "accelerate downwards at g - eps and oscillate over Y" does *not* help the
-  simulated bag: a drop at ``a_d`` does remove the normal load (Eq. 8, to 2 % at
+  simulated bag: a drop at ``a_d`` does remove the normal load (knot Eq. 8, to 2 % at
   ``a_d = g``), but the sideways pull of a hanging, swinging bag is made by the same
   effective gravity ``g - a_d`` (a pendulum's restoring force), so the knot slips less,
   the closer ``a_d`` is to g (2.4 mm per Y move at rest, 1.0 mm at ``a_d = g``). With
@@ -371,7 +371,7 @@ class MjxBagState:
     last_read_s: jax.Array  # time of the physics step at which the last reading was taken
     reg_s: jax.Array  # f32[n] reading at which each object was registered (inf: not yet)
     scale_g: jax.Array  # last scale reading in grams (mean force / g)
-    read_reward: jax.Array  # Eq. 7 read by the scale so far this episode
+    read_reward: jax.Array  # CQ Eq. 7 read by the scale so far this episode
     step: jax.Array  # int32 actions taken
     noise: EpisodeNoise
 
@@ -663,7 +663,7 @@ class MjxBagShake(KinematicBagShake):
             if self.impl == "warp":  # a contact pool too small for the batch drops contacts: no result
                 t1 = jnp.where(d._impl.nacon[0] >= d._impl.naconmax, jnp.nan, t1)
 
-            # the knot, from the simulated accelerations of the held objects (Eqs. 13-17)
+            # the knot, from the simulated accelerations of the held objects (knot Eqs. 13-17)
             acc = d.qacc[obj_dof]  # f32[n, 3]
             loads = jax.vmap(knot.load_force, in_axes=(None, 0))(m_obj, acc)
             load = fsum(jnp.where(held[:, None], loads, 0.0).T)  # fixed order: see core/numerics.py
@@ -692,7 +692,7 @@ class MjxBagShake(KinematicBagShake):
             mean_f = impulse / window
             new_reg = read & jnp.isinf(reg) & ~held & (mean_f >= 0.5 * m_obj * G)
             reg = jnp.where(new_reg, t_read, reg)
-            reward = reward + jnp.sum(new_reg) * p["reward_time_unit_s"] / jnp.where(read, t_read, 1.0)
+            reward = reward + jnp.sum(new_reg) * p["reward_time_unit_s"] / jnp.where(read, t_read, 1.0)  # CQ Eq. 7
             scale_g = jnp.where(read, fsum(mean_f) / G * 1e3, scale_g)
             impulse = jnp.where(read, 0.0, impulse)
             reads = jnp.maximum(reads, due)

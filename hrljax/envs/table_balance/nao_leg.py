@@ -12,7 +12,9 @@ and the knee for a new height ``H + h`` is its inverse:
     theta_knee = arccos((a^2 + b^2 - (H + h)^2) / (2 a b))                  (Eq. 2)
 
 with the hip and ankle pitches sharing the knee's bend equally so that the torso and the
-foot stay level (Eq. 3, ``theta_hip = theta_ankle = theta_knee / 2``).
+foot stay level (Eq. 3, ``theta_hip = theta_ankle = theta_knee / 2``). Eq. 3 changes no
+height, which is all the task observes (the camera sees the table, not the legs), so it
+is not computed here.
 
 Reading. ``theta_knee`` in Eqs. 1-2 is the *interior* angle between thigh and calf
 (H = a + b when it is pi, a straight leg). Eq. 3 is read as halving the knee's *bend*
@@ -45,11 +47,6 @@ def knee_for_height(height):
     """Eq. 2: the interior knee angle (rad) that puts the hip at ``height`` mm."""
     a, b = THIGH_MM, CALF_MM
     return jnp.arccos(jnp.clip((a * a + b * b - height * height) / (2.0 * a * b), -1.0, 1.0))
-
-
-def hip_and_ankle(knee):
-    """Eq. 3: hip and ankle pitch (rad of bend) for the interior knee angle ``knee``."""
-    return (jnp.pi - knee) / 2.0
 
 
 def height_range() -> tuple[float, float]:
