@@ -298,6 +298,11 @@ def test_blocks_of_episodes_are_means_and_count_their_steps(tmp_path):
     assert two.timings[0].agent_steps == pytest.approx(one.timings[0].agent_steps, rel=1e-6)
     meta = json.loads((tmp_path / "two" / "meta.json").read_text())
     assert meta["time"] <= meta["finished"]
+    from pathlib import Path
+
+    assert meta["cpu_model"]  # CPU timings are read beside the CPU's name
+    if Path("/proc/cpuinfo").exists():
+        assert meta["cpu_model"] in Path("/proc/cpuinfo").read_text()
     with pytest.raises(SpecError, match="trial.episodes = 6 is not a multiple of trial.block = 4"):
         run_experiment(load_spec(tiny(trial__block=4)), RunOptions(out=tmp_path / "bad", progress=False))
 

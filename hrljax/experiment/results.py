@@ -425,6 +425,18 @@ def installed_version(dist: str) -> str | None:
         return None
 
 
+def cpu_model() -> str:
+    """The host CPU's name ("AMD EPYC ...", from /proc/cpuinfo on Linux), else what
+    ``platform`` knows: CPU timings mean little without it."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def environment_record() -> dict[str, Any]:
     """Versions and device of this process, for meta.json (and the benchmark record)."""
     import jax
@@ -457,6 +469,7 @@ def environment_record() -> dict[str, Any]:
         "process_count": jax.process_count(),
         "host": platform.node(),
         "cpu_count": os.cpu_count(),
+        "cpu_model": cpu_model(),
         "git_commit": commit,
         "matmul_precision": str(jax.config.jax_default_matmul_precision or "default"),
         "x64": bool(jax.config.jax_enable_x64),
