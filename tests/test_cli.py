@@ -610,3 +610,21 @@ def test_bench_times_one_program_and_says_which(tmp_path, capsys):
     assert recs[0]["program"].endswith("env.n_objects=3")
     assert main(["bench", "q_lambda_bag_shake", "--runs", "2,x"]) == 2
     assert "--runs '2,x': expected comma-separated numbers" in capsys.readouterr().err
+
+
+def test_a_setting_of_the_other_backend_is_said_to_change_nothing(capsys):
+    """env.servo_hz or env.mjx_substeps on the kinematic backend (and env.substeps on MJX)
+    ran silently, as if they mattered; show and run now say the cells ignore them."""
+    from hrljax.envs.bag_shake.kinematic import MJX_ONLY, KinematicBagShake
+
+    assert main(["show", "q_lambda_bag_shake", "--set", "env.servo_hz=5", "--set", "env.mjx_substeps=[48,96]"]) == 0
+    out = capsys.readouterr().out
+    for name in ("servo_hz", "mjx_substeps"):
+        assert f'note: env.{name} is a setting of env.backend = "mjx" only: the cells on the kinematic backend' in out
+    assert main(["show", "q_lambda_bag_shake", "--set", "env.backend=mjx", "--set", "env.servo_hz=5"]) == 0
+    assert "ignore it" not in capsys.readouterr().out
+    assert main(["show", "q_lambda_bag_shake", "--set", "env.backend=mjx", "--set", "env.substeps=8"]) == 0
+    assert 'env.substeps is a setting of env.backend = "kinematic" only' in capsys.readouterr().out
+    # the list is the schema's: every setting documented as the MJX backend's is in it
+    documented = {s.name for s in KinematicBagShake.schema if "(mjx backend" in s.doc or s.name.startswith("mjx_")}
+    assert documented == set(MJX_ONLY)

@@ -82,6 +82,12 @@ G = knot.G
 EPISODE_END, PER_READING = 0, 1  # reward_timing
 
 
+# the settings one backend reads and the other ignores (their docs say "(mjx backend)")
+MJX_ONLY = ("mjx_substeps", "mjx_iterations", "mjx_ls_iterations", "mjx_warmstart", "mjx_unroll", "mjx_impl",
+            "mjx_warp_bags", "mjx_table_contact", "servo_hz", "bag_mass_g")
+KINEMATIC_ONLY = ("substeps",)
+
+
 def bag_shake_schema() -> Schema:
     """Settings of the bag-shaking environment (all backends)."""
     src_cq = "CQ paper Sec. 4.2/4.4"
@@ -284,6 +290,14 @@ class KinematicBagShake(Env):
             substeps = static.get("mjx_substeps", cls.schema["mjx_substeps"].default)
             check_step_stability(int(substeps), [dict(zip(names, row)) for row in distinct])
         return static
+
+    @classmethod
+    def cell_notes(cls, settings):
+        """A setting of the other backend, changed here: it changes nothing in this cell."""
+        backend = settings["env.backend"]
+        other, unused = ("kinematic", KINEMATIC_ONLY) if backend == "mjx" else ("mjx", MJX_ONLY)
+        return [f"env.{n} is a setting of env.backend = \"{other}\" only: the cells on the {backend} backend "
+                "ignore it" for n in unused if settings[f"env.{n}"] != cls.schema[n].default]
 
     @classmethod
     def build(cls, static):
