@@ -474,7 +474,8 @@ def test_notebook_reads_name_what_exists_and_add_fixed_settings(tmp_path):
     with pytest.raises(ResultsError, match=r"'share_y' is not a column .*per_run_stats"):
         episode_bands(runs, "share_y")
     summary = pd.read_csv(out / "summary.csv")
-    assert "learner.gamma" not in summary.columns
+    assert "learner.gamma" not in summary.columns  # but the summary says what --set fixed
+    assert "Settings changed from the experiment file (--set): `learner.gamma=0.8`." in (out / "summary.md").read_text()
     wide = ctx.with_settings(summary, ["learner.gamma", "learner.alpha"])
     assert wide["learner.gamma"].tolist() == [0.8, 0.8]
     assert wide["learner.alpha"].tolist() == summary["learner.alpha"].tolist() == [0.05, 0.1]

@@ -503,10 +503,14 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
     parts = [f"# {rec['name']}: {rec.get('title', '')}".rstrip(": "), ""]
     if rec.get("paper"):
         parts.append(f"Paper: {rec['paper']}. ")
-    parts.append(f"{len(ctx.cells)} cell{'s' if len(ctx.cells) != 1 else ''} x {rec['replicates']} replicates, experiment seed {rec['seed']}. "
+    cells_line = f"{len(ctx.cells)} cell{'s' if len(ctx.cells) != 1 else ''} x {rec['replicates']} replicates"
+    parts.append(f"{cells_line}, experiment seed {rec['seed']}. "
                  f"Means over runs with 95 % CIs (percentile bootstrap; normal-theory for cells of more than "
                  f"{stats.BOOTSTRAP_MAX_N:,} runs); 'last {last}' is the mean over each run's "
                  f"last {ctx.row_label(last)}; episodes-to-threshold columns are median [IQR] (share of runs reaching it).")
+    if rec.get("overrides"):  # what no column shows: a backend, an episode count set for the whole grid
+        parts += ["", "Settings changed from the experiment file (--set): "
+                  + ", ".join(f"`{o}`" for o in rec["overrides"]) + "."]
     if rec.get("interpretation"):
         parts += ["", "Readings chosen where the paper is ambiguous: " + rec["interpretation"].strip()]
     parts += ["", "## Convergence table", ""]
