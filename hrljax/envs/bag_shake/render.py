@@ -146,7 +146,7 @@ def render_png(path, env, params, actions, noise=None, key=None, frames=6, how="
             if how == "mujoco":
                 raise RuntimeError(f"MuJoCo's renderer is not available here: {err}") from err
     n_obj = trace["obj_pos"].shape[1]
-    fig = Figure(figsize=(2.2 * frames, 5.2))
+    fig = Figure(figsize=(2.2 * frames, 5.9))
     grid_spec = fig.add_gridspec(2, frames, height_ratios=[1.2, 1.0])
     for j, i in enumerate(picks):
         ax = fig.add_subplot(grid_spec[0, j])
@@ -169,10 +169,12 @@ def render_png(path, env, params, actions, noise=None, key=None, frames=6, how="
     if opened:
         ax.axvline(float(opened[0].open_s), color="r", lw=0.8, label="knot opens")
     ax.set_xlabel("time (s)")
-    ax.legend(fontsize=7, ncol=3, loc="upper right")
+    ax.legend(fontsize=7, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.22))  # below: clear of the curves
     names = ",".join(grid.NAMES[a] for a in actions)
-    fig.suptitle(f"{title + chr(10) if title else ''}bag_shake, MJX backend; drawn by {used}; actions {names}",
-                 fontsize=9)
+    key = ("frames from the side (looking along X): grey gripper, white bag, blue knot, steel objects, "
+           "tan table (the scale)" if images is not None else "")
+    fig.suptitle(f"{title + chr(10) if title else ''}bag_shake, MJX backend; drawn by {used}; actions {names}"
+                 + (f"\n{key}" if key else ""), fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     return used
