@@ -85,7 +85,8 @@ def test_dqn_table_notebook(tmp_path):
 def test_bag_knot_notebook(tmp_path):
     # a sweep as a user makes one: 4 cells, 5 panels in two rows
     tiny_run("q_lambda_bag_shake", tmp_path / "q", "trial.episodes=4", "env.max_actions=20", "learner.alpha=[0.05,0.1]")
-    tiny_run("q_lambda_bag_shake_mjx", tmp_path / "mjx", "trial.episodes=2", "env.max_actions=3", seeds=1)
+    tiny_run("q_lambda_bag_shake_mjx", tmp_path / "mjx", "trial.episodes=2", "env.max_actions=3",
+             "env.backend=mjx", seeds=1)  # narrowed: env.backend is then no column of its summary.csv
     nb = execute("bag_knot.ipynb", {"HRLJAX_Q_BAG_RESULTS": str(tmp_path / "q"),
                                     "HRLJAX_MJX_BAG_RESULTS": str(tmp_path / "mjx")})
     assert images(nb) >= 5
