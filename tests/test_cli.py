@@ -507,7 +507,8 @@ def test_curves_title_keys_only_the_paper_marks_it_draws(tmp_path, monkeypatch):
     assert main(["run", str(plain), "--quiet", "--out", str(tmp_path / "a")]) == 0
     assert "dashed" not in titles["curves.png"] and "dotted" not in titles["curves.png"]
     assert main(["run", str(claimed), "--quiet", "--out", str(tmp_path / "b")]) == 0
-    assert "(dashed: the paper's number over the episodes it refers to)" in titles["curves.png"]
+    assert "(dashed, or a diamond where the window is one episode: the paper's number over the episodes it refers to)" \
+        in titles["curves.png"]
     lifelong = SimpleNamespace(record={"components": {"trial": {"name": "lifelong"}}})
     assert Context.trial_row(lifelong) == "lap"
     assert Context.trial_row(SimpleNamespace(record={"components": {"trial": {"name": "episodic"}}})) == "episode"

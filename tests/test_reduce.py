@@ -236,3 +236,37 @@ def test_ratios_are_sums_over_each_runs_window_in_both_columns(tmp_path):
         assert got == pytest.approx(expected, rel=1e-6) and 0 < got < 1
     header = next(line for line in (out / "summary.md").read_text().splitlines() if line.startswith("| cell"))
     assert "share_y, all" in header and f"share_y, last {last}" in header
+
+
+def test_a_share_of_runs_gets_the_exact_binomial_interval():
+    """OPCR-like values (each run 0 or 1): Clopper-Pearson from the beta quantiles, not a
+    bootstrap, whose interval for six failed runs was [0, 0] and called the paper's 20 %
+    'outside'; values that are not all 0 or 1 keep the bootstrap."""
+    for k, n in ((0, 6), (14, 20), (20, 20), (1, 4)):
+        x = np.r_[np.ones(k), np.zeros(n - k)]
+        ci = stats.mean_ci(x)
+        lo = 0.0 if k == 0 else sps.beta.ppf(0.025, k, n - k + 1)
+        hi = 1.0 if k == n else sps.beta.ppf(0.975, k + 1, n - k)
+        assert ci.method == "binomial" and ci.mean == k / n
+        np.testing.assert_allclose([ci.lo, ci.hi], [lo, hi], rtol=1e-9)
+    assert stats.mean_ci(np.zeros(6)).hi > 0.2  # 0 of 6 cannot exclude a true 20 %
+    assert stats.mean_ci([0.0, 0.5, 1.0, 1.0]).method == "bootstrap"
+
+
+def test_lifelong_rows_say_which_laps_are_unseen():
+    """IT_bf's table rows said 'all 3 laps' where 2 were the hall's and 1 the unseen map's."""
+    from pathlib import Path
+
+    from hrljax.experiment.reduce import Context
+    from hrljax.experiment.spec import TableSpec
+
+    def ctx(trial, settings):
+        record = {"cells": [{"index": 0, "label": {}, "settings": settings}], "columns": [], "metrics": [],
+                  "components": {"trial": {"name": trial}}}
+        return Context(Path("."), record, TableSpec(None, 1, [], []), [], [], [])
+
+    lifelong = ctx("lifelong", {"trial.laps": 2, "trial.unseen_laps": 1})
+    assert lifelong.row_label(3) == "3 laps (2 training, 1 unseen)"
+    assert lifelong.row_label(1) == "1 lap" and lifelong.row_label() == "lap"
+    assert ctx("lifelong", {"trial.laps": 2, "trial.unseen_laps": 0}).row_label(2) == "2 laps"
+    assert ctx("episodic", {"trial.block": 100}).row_label(3) == "3 blocks of 100 episodes"

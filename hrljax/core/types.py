@@ -210,6 +210,12 @@ class Trial(Component, abc.ABC):
     segments: ClassVar = None
     row: ClassVar[str] = "episode"  # what one row of its metrics is, for figures' axes ("lap": LifelongTrial)
 
+    @classmethod
+    def rows_note(cls, settings: Mapping[str, Any], n: int) -> str:
+        """What ``n`` rows of this trial's metrics hold where their count alone would mislead
+        (appended to "n laps" in the tables; LifelongTrial: training and unseen laps)."""
+        return ""
+
     @property
     def episodes_per_row(self) -> int:
         """Episodes that one row of the trial's metrics stands for (its ``steps`` are a mean

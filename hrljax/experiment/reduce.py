@@ -110,20 +110,29 @@ class Context:
         """What a row of runs.parquet is: an episode, or a block of them (``trial.block``, read
         from the first cell: a grid that varies it mixes both); with ``n``, "n episodes" or
         "n blocks of B episodes"."""
-        block = int(self.cells[0]["settings"].get("trial.block", 1) or 1) if self.cells else 1
+        settings = self.cells[0]["settings"] if self.cells else {}
+        block = int(settings.get("trial.block", 1) or 1)
         unit = self.trial_row() if block == 1 else "block"
         rest = "" if block == 1 else f" of {block} episodes"
-        return f"{unit}{rest}" if n is None else f"{n:,} {unit}{'s' if n != 1 else ''}{rest}"
+        if n is None:
+            return f"{unit}{rest}"
+        trial = self._trial_class()
+        note = trial.rows_note(settings, n) if trial is not None else ""
+        return f"{n:,} {unit}{'s' if n != 1 else ''}{rest}{note}"
 
     def trial_row(self) -> str:
         """What one row of the trial's metrics is (``Trial.row``: an episode, a lap)."""
+        trial = self._trial_class()
+        return trial.row if trial is not None else "episode"
+
+    def _trial_class(self):
         from hrljax.core import registry
 
         name = self.record.get("components", {}).get("trial", {}).get("name")
         try:
-            return registry.lookup("trial", name).row if name else "episode"
+            return registry.lookup("trial", name) if name else None
         except SpecError:  # a folder from a version with a trial this one lacks
-            return "episode"
+            return None
 
     def table_metrics(self) -> list[str]:
         """The metrics the tables show (``table.metrics``; all the trial's where not given)."""
@@ -505,8 +514,8 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
         parts.append(f"Paper: {rec['paper']}. ")
     cells_line = f"{len(ctx.cells)} cell{'s' if len(ctx.cells) != 1 else ''} x {rec['replicates']} replicates"
     parts.append(f"{cells_line}, experiment seed {rec['seed']}. "
-                 f"Means over runs with 95 % CIs (percentile bootstrap; normal-theory for cells of more than "
-                 f"{stats.BOOTSTRAP_MAX_N:,} runs); 'last {last}' is the mean over each run's "
+                 f"Means over runs with 95 % CIs (percentile bootstrap; exact binomial where every run's value is "
+                 f"0 or 1, a share of runs; normal-theory for cells of more than {stats.BOOTSTRAP_MAX_N:,} runs); 'last {last}' is the mean over each run's "
                  f"last {ctx.row_label(last)}; episodes-to-threshold columns are median [IQR] (share of runs reaching it).")
     if rec.get("overrides"):  # what no column shows: a backend, an episode count set for the whole grid
         parts += ["", "Settings changed from the experiment file (--set): "

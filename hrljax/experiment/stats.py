@@ -3,7 +3,10 @@
 * :func:`mean_ci`: mean over runs with a 95 % percentile-bootstrap confidence interval
   (2000 resamples, seeded, so a table is reproducible); above ``BOOTSTRAP_MAX_N`` runs
   the bootstrap distribution of a mean is normal to within its own resampling noise and
-  the normal-theory interval is used instead (the table's caption says so).
+  the normal-theory interval is used instead (the table's caption says so). Where every
+  run's value is 0 or 1 (did it converge, did it succeed: the mean is a share of runs) the
+  interval is the exact binomial (Clopper-Pearson) one: a bootstrap of six runs that all
+  failed is [0, 0], which no share of runs can be known to be from six.
 * :func:`median_iqr`: median and quartiles of "episodes to a threshold", where a run
   that never reaches it is +inf (so the median is "never" when half the runs or more never
   do) and NaN means "not measured" (left out).
@@ -36,7 +39,7 @@ class MeanCI:
     lo: float
     hi: float
     n: int
-    method: str  # "bootstrap" | "normal" | "exact" (all values equal) | "-" (n < 2)
+    method: str  # "bootstrap" | "normal" | "binomial" (every value 0 or 1) | "exact" (all values equal) | "-" (n < 2)
 
 
 def mean_ci(values, level: float = LEVEL, seed: int = 0) -> MeanCI:
@@ -48,6 +51,10 @@ def mean_ci(values, level: float = LEVEL, seed: int = 0) -> MeanCI:
     m = float(x.mean())
     if n == 1:
         return MeanCI(m, np.nan, np.nan, 1, "-")
+    if np.all((x == 0.0) | (x == 1.0)):  # each run 0 or 1: the mean is a share of runs (an OPCR)
+        k = int(x.sum())
+        ci = stats.binomtest(k, n).proportion_ci(confidence_level=level, method="exact")
+        return MeanCI(m, float(ci.low), float(ci.high), n, "binomial")
     if np.all(x == x[0]):
         return MeanCI(m, m, m, n, "exact")
     if n > BOOTSTRAP_MAX_N:

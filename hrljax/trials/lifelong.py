@@ -99,6 +99,11 @@ class Carry(NamedTuple):
 class LifelongTrial(Trial):
     name = "lifelong"
     row = "lap"
+
+    @classmethod
+    def rows_note(cls, settings, n):
+        laps, unseen = settings.get("trial.laps"), settings.get("trial.unseen_laps", 0)
+        return f" ({laps} training, {unseen} unseen)" if unseen and n == laps + unseen else ""
     uses_advisor = True
     traces = True
     schema = Schema((
