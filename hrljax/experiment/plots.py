@@ -233,7 +233,8 @@ def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
     band = "+-1 s.d. over runs" if fig_spec.band == "sd" else "95 % band of the mean"
     smooth = f", exponentially smoothed ({fig_spec.smoothing:g})" if fig_spec.smoothing is not None else ""
     ax.set_title((fig_spec.title or fig_spec.metric) + f"\nmean and {band}{smooth}, "
-                 f"{ctx.record['replicates']} runs per cell" + settings_line(ctx, fig, 9, lines=2), fontsize=9)
+                 f"{ctx.record['replicates']} run{'s' if ctx.record['replicates'] != 1 else ''} per cell"
+                 + settings_line(ctx, fig, 9, lines=2), fontsize=9)
     ax.set_xlabel(fig_spec.xlabel or ctx.row_label())
     ax.set_ylabel(fig_spec.ylabel or fig_spec.metric)
     ax.grid(alpha=0.3)
@@ -360,7 +361,8 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
     keys = ([f"dashed, or a diamond where the window is one {ctx.trial_row()}: the paper's number over the "
              f"{row_name} it refers to"] if any_means else [])
     keys += [f"dotted: its {row_name} to a threshold"] if any_thresholds else []
-    fig.suptitle(f"{rec['name']}: mean and 95 % band over {rec['replicates']} runs per cell"
+    runs = f"{rec['replicates']} run{'s' if rec['replicates'] != 1 else ''}"
+    fig.suptitle(f"{rec['name']}: mean and 95 % band over {runs} per cell"
                  + (f" ({'; '.join(keys)})" if keys else "") + changed, fontsize=10)
     fig.tight_layout(rect=(0, bottom, 1, 1))  # tight_layout makes room for the suptitle, all its lines
     fit_labels(fig)

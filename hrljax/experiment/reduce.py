@@ -584,9 +584,11 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                          "-" if not c["paired_n"] else f"{fmt(c['paired_t_p'])} / {fmt(c['wilcoxon_p'])}",
                          f"{fmt(c['holm_p'])} ({c['test']})", fmt(c["paper_p"]), f"{c['n_a']} / {c['n_b']}" + (
                              f" ({int(c['paired_n'])} draws)" if c["paired_n"] and c["paired_n"] < c["n_a"] else "")])
+        n_holm = int(compares["holm_p"].notna().sum())
+        holm = f"Holm p (of {n_holm})" if n_holm else "Holm p"
         parts.append(_md_table(["comparison", "metric", "ours a vs b (means)", "paper a vs b", "ours improvement",
                                 "paper improvement", "Welch p", "Mann-Whitney p", "paired t / Wilcoxon p",
-                                f"Holm p (of {int(compares['holm_p'].notna().sum())})", "paper p", "runs"], rows))
+                                holm, "paper p", "runs"], rows))
         parts += ["", "Ours are means over runs, also for episodes to a threshold, where a run that never "
                   "reaches it counts as one episode past the end (the convergence table gives medians "
                   "there). Improvement is signed so that positive means a is better than b (e.g. lower time, "
