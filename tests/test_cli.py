@@ -496,7 +496,6 @@ def test_curves_title_keys_only_the_paper_marks_it_draws(tmp_path, monkeypatch):
     """The title's "(dashed: ...; dotted: ...)" appears only where a paper number is drawn (an
     IT_bf run, whose claims are no per-lap means, had promised dashes it never drew), and a
     lifelong trial's rows are laps on the axes."""
-    from types import SimpleNamespace
 
     from hrljax.experiment.reduce import Context
 
@@ -509,9 +508,10 @@ def test_curves_title_keys_only_the_paper_marks_it_draws(tmp_path, monkeypatch):
     assert main(["run", str(claimed), "--quiet", "--out", str(tmp_path / "b")]) == 0
     assert "(dashed, or a diamond where the window is one episode: the paper's number over the episodes it refers to)" \
         in titles["curves.png"]
-    lifelong = SimpleNamespace(record={"components": {"trial": {"name": "lifelong"}}})
-    assert Context.trial_row(lifelong) == "lap"
-    assert Context.trial_row(SimpleNamespace(record={"components": {"trial": {"name": "episodic"}}})) == "episode"
+    def of(trial):
+        return Context(tmp_path, {"components": {"trial": {"name": trial}}, "cells": []}, None, [], [], [])
+
+    assert of("lifelong").trial_row() == "lap" and of("episodic").trial_row() == "episode"
 
 
 def test_a_long_settings_line_is_wrapped_between_settings():
