@@ -99,11 +99,6 @@ class Carry(NamedTuple):
 class LifelongTrial(Trial):
     name = "lifelong"
     row = "lap"
-
-    @classmethod
-    def rows_note(cls, settings, n):
-        laps, unseen = settings.get("trial.laps"), settings.get("trial.unseen_laps", 0)
-        return f" ({laps} training, {unseen} unseen)" if unseen and n == laps + unseen else ""
     uses_advisor = True
     traces = True
     schema = Schema((
@@ -115,6 +110,11 @@ class LifelongTrial(Trial):
               doc="step budget, in multiples of the control periods the laps take at full speed"),
     ))
     summary = "lifelong learning, lap after lap, from a human's punishments (IT_bf Sec. VI)"
+
+    @classmethod
+    def rows_note(cls, settings, n):
+        laps, unseen = settings.get("trial.laps"), settings.get("trial.unseen_laps", 0)
+        return f" ({laps} training, {unseen} unseen)" if unseen and n == laps + unseen else ""
 
     def metric_specs(self, env, learner):
         return TRIAL_METRICS + tuple(learner.metrics)
