@@ -270,3 +270,19 @@ def test_lifelong_rows_say_which_laps_are_unseen():
     assert lifelong.row_label(1) == "1 lap" and lifelong.row_label() == "lap"
     assert ctx("lifelong", {"trial.laps": 2, "trial.unseen_laps": 0}).row_label(2) == "2 laps"
     assert ctx("episodic", {"trial.block": 100}).row_label(3) == "3 blocks of 100 episodes"
+    # the figures shade the unseen laps and name them (IT_bf's curves read its last lap as learning)
+    from matplotlib.figure import Figure
+
+    from hrljax.experiment.plots import mark_row_spans
+
+    ax = Figure().subplots()
+    mark_row_spans(ax, ctx("lifelong", {"trial.laps": 8, "trial.unseen_laps": 1}))
+    (span,) = ax.patches
+    from matplotlib.patches import Rectangle
+
+    xs = ([span.get_x(), span.get_x() + span.get_width()] if isinstance(span, Rectangle)  # matplotlib >= 3.9
+          else list(np.asarray(span.get_xy())[:, 0]))
+    assert (min(xs), max(xs)) == (8.5, 9.5) and [t.get_text() for t in ax.texts] == ["unseen map"]
+    ax = Figure().subplots()
+    mark_row_spans(ax, ctx("episodic", {"trial.block": 1}))
+    assert not ax.patches and not ax.texts

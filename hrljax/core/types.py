@@ -211,6 +211,12 @@ class Trial(Component, abc.ABC):
     row: ClassVar[str] = "episode"  # what one row of its metrics is, for figures' axes ("lap": LifelongTrial)
 
     @classmethod
+    def row_spans(cls, settings: Mapping[str, Any]) -> list[tuple[float, float, str]]:
+        """Stretches of rows that figures shade and name, ``(from, to, label)`` on the rows'
+        axis (LifelongTrial: the unseen map's laps). Default: none."""
+        return []
+
+    @classmethod
     def rows_note(cls, settings: Mapping[str, Any], n: int) -> str:
         """What ``n`` rows of this trial's metrics hold where their count alone would mislead
         (appended to "n laps" in the tables; LifelongTrial: training and unseen laps)."""

@@ -83,6 +83,17 @@ def cell_label(cell) -> str:
     return ", ".join(f"{k}={v}" for k, v in cell["label"].items() if v is not None) or "ours"
 
 
+def mark_row_spans(ax, ctx) -> None:
+    """Shade and name the trial's stretches of rows (IT_bf's unseen laps), so that what
+    changes there is not read as learning."""
+    xlim = ax.get_xlim()  # drawn after the curves: the span does not widen their axis
+    for lo, hi, label in ctx.row_spans():
+        ax.axvspan(lo, hi, color="0.85", alpha=0.6, lw=0, zorder=0)
+        ax.text((lo + min(hi, xlim[1])) / 2, 0.98, label, transform=ax.get_xaxis_transform(), ha="center",
+                va="top", fontsize=7, color="0.3")
+    ax.set_xlim(xlim)
+
+
 def draw_bands(ax, bands: pd.DataFrame, cells, colour: dict[int, str]) -> None:
     """One line per cell with its band (from :func:`episode_bands`), on whole-numbered x
     ticks (episodes, laps and blocks have no halves)."""
@@ -236,6 +247,7 @@ def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
                  f"{ctx.record['replicates']} run{'s' if ctx.record['replicates'] != 1 else ''} per cell"
                  + settings_line(ctx, fig, 9, lines=2), fontsize=9)
     ax.set_xlabel(fig_spec.xlabel or ctx.row_label())
+    mark_row_spans(ax, ctx)
     ax.set_ylabel(fig_spec.ylabel or fig_spec.metric)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
@@ -346,6 +358,7 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
         unit = ctx.metric_info.get(m, {}).get("unit")
         ax.set_title(m + (f" ({unit})" if unit else ""), fontsize=10)
         ax.set_xlabel(ctx.row_label())
+        mark_row_spans(ax, ctx)
         ax.grid(alpha=0.3)
     for ax in list(axes.flat)[len(metrics):]:
         ax.axis("off")

@@ -125,6 +125,11 @@ class Context:
         trial = self._trial_class()
         return trial.row if trial is not None else "episode"
 
+    def row_spans(self) -> list[tuple[float, float, str]]:
+        """The stretches of rows figures shade (``Trial.row_spans`` of the first cell)."""
+        trial = self._trial_class()
+        return trial.row_spans(self.cells[0]["settings"]) if trial is not None and self.cells else []
+
     def _trial_class(self):
         from hrljax.core import registry
 

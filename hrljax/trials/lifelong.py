@@ -112,6 +112,11 @@ class LifelongTrial(Trial):
     summary = "lifelong learning, lap after lap, from a human's punishments (IT_bf Sec. VI)"
 
     @classmethod
+    def row_spans(cls, settings):
+        laps, unseen = settings.get("trial.laps"), settings.get("trial.unseen_laps", 0)
+        return [(laps + 0.5, laps + unseen + 0.5, "unseen map")] if unseen else []
+
+    @classmethod
     def rows_note(cls, settings, n):
         laps, unseen = settings.get("trial.laps"), settings.get("trial.unseen_laps", 0)
         return f" ({laps} training, {unseen} unseen)" if unseen and n == laps + unseen else ""
