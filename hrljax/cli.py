@@ -149,7 +149,7 @@ def cmd_show(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from hrljax.experiment.results import SPEC, figure_files
+    from hrljax.experiment.results import SPEC, TABLES, figure_files
     from hrljax.experiment.runner import Interrupted, RunOptions, parse_memory, run_experiment
     from hrljax.experiment.spec import load_spec
 
@@ -183,7 +183,8 @@ def cmd_run(args) -> int:
               file=sys.stderr)
     record = json.loads((result.out / SPEC).read_text())
     figures = [name for name in figure_files(record) if (result.out / name).exists()]
-    print(f"results in {result.out}/ (runs.parquet, summary.md, summary.csv, meta.json; figures: "
+    tables = [name for name in TABLES if (result.out / name).exists()]
+    print(f"results in {result.out}/ (runs.parquet, {', '.join(tables)}, meta.json, spec.json; figures: "
           f"{', '.join(figures) or 'none'})", file=sys.stderr)
     return 0
 

@@ -130,7 +130,9 @@ def test_fresh_removes_what_an_earlier_experiment_wrote_and_keeps_yours(tmp_path
     names = {p.name for p in out.iterdir()}
     assert "dur.png" not in names and "paper_vs_ours.csv" not in names
     assert {"curves.png", "mine.png", "summary.md"} <= names
-    assert "figures: curves.png)" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "figures: curves.png)" in err
+    assert "(runs.parquet, summary.csv, summary.md, meta.json, spec.json; figures" in err  # only what it wrote
 
 
 def test_a_folder_whose_run_saved_nothing_takes_other_settings(tmp_path, capsys):

@@ -79,6 +79,12 @@ def legend_columns(fig, labels, fontsize: float = 8, most: int = 4) -> int:
     return max(1, min(most, len(labels), line_width(fig, fontsize) // per_column))
 
 
+def runs_per_cell(ctx) -> str:
+    """"8 runs per cell" ("1 run per cell") for the figures' titles."""
+    n = ctx.record["replicates"]
+    return f"{n} run{'s' if n != 1 else ''} per cell"
+
+
 def cell_label(cell) -> str:
     return ", ".join(f"{k}={v}" for k, v in cell["label"].items() if v is not None) or "ours"
 
@@ -243,8 +249,7 @@ def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
     draw_claims(ax, ctx, fig_spec.metric, colour, n_ep, cells)
     band = "+-1 s.d. over runs" if fig_spec.band == "sd" else "95 % band of the mean"
     smooth = f", exponentially smoothed ({fig_spec.smoothing:g})" if fig_spec.smoothing is not None else ""
-    ax.set_title((fig_spec.title or fig_spec.metric) + f"\nmean and {band}{smooth}, "
-                 f"{ctx.record['replicates']} run{'s' if ctx.record['replicates'] != 1 else ''} per cell"
+    ax.set_title((fig_spec.title or fig_spec.metric) + f"\nmean and {band}{smooth}, {runs_per_cell(ctx)}"
                  + settings_line(ctx, fig, 9, lines=2), fontsize=9)
     ax.set_xlabel(fig_spec.xlabel or ctx.row_label())
     mark_row_spans(ax, ctx)
@@ -374,8 +379,7 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
     keys = ([f"dashed, or a diamond where the window is one {ctx.trial_row()}: the paper's number over the "
              f"{row_name} it refers to"] if any_means else [])
     keys += [f"dotted: its {row_name} to a threshold"] if any_thresholds else []
-    runs = f"{rec['replicates']} run{'s' if rec['replicates'] != 1 else ''}"
-    fig.suptitle(f"{rec['name']}: mean and 95 % band over {runs} per cell"
+    fig.suptitle(f"{rec['name']}: mean and 95 % band over {runs_per_cell(ctx)}"
                  + (f" ({'; '.join(keys)})" if keys else "") + changed, fontsize=10)
     fig.tight_layout(rect=(0, bottom, 1, 1))  # tight_layout makes room for the suptitle, all its lines
     fit_labels(fig)

@@ -95,7 +95,7 @@ class Context:
             if name not in known:
                 raise ResultsError(f"with_settings: {name!r} is not a setting of {self.out}'s cells"
                                    f"{did_you_mean(name, known)}")
-            out[name] = df["cell"].map(lambda i, n=name: by_cell[int(i)].get(n))
+            out[name] = df["cell"].map({i: st.get(name) for i, st in by_cell.items()})  # a lookup, no Python per row
         return out
 
     @property
