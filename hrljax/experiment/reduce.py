@@ -571,7 +571,8 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                   "threshold, within our IQR). A CI narrows with the number of runs, so beside hundreds of "
                   "runs a paper's number from one robot run is mostly 'outside' even where its claim (the "
                   "direction, the ordering, the rough size) holds; the CIs are percentile-bootstrap ones, "
-                  "which cover a little less than 95 % in cells of few runs (about 90 % at 10)."]
+                  "which cover a little less than 95 % in cells of few runs (about 90 % at 10), except for a "
+                  "share of runs (each run 0 or 1), whose exact binomial interval covers at least 95 %."]
     if len(compares):
         parts += ["", "## Significance", ""]
         rows = []
