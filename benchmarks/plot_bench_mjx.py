@@ -47,7 +47,8 @@ def main():
         ax.plot(bags, [10 * c for c in cpu_rate], ":", color=line.get_color(), alpha=0.6,
                 label=f"10x CPU: the issue's target ({label})")
         for b, m, c in zip(bags, mjx_rate, cpu_rate):
-            ax.annotate(f"{m / c:.2g}x", (b, m), textcoords="offset points", xytext=(4, -12), fontsize=8,
+            # each record's ratios one line lower than the last one's, so that close ones stay legible
+            ax.annotate(f"{m / c:.2g}x", (b, m), textcoords="offset points", xytext=(5, -12 - 9 * i), fontsize=7,
                         color=line.get_color())
     ax.set_xscale("log")
     ax.set_yscale("log")
