@@ -29,6 +29,9 @@
 #            same arithmetic, fewer loop iterations) against the default at 2000 bags, then CQ vs Q
 #            on MJX at 1000 replicates with the fastest if it beats the default by 5 %; then, in the
 #            time left, the kernels of one physics step by MJX function (benchmarks/mjx_kernels.py)
+#   phase 13: DQN Table 1's four smaller cells (84 x 112 and 84 x 84, RGB and grey; phase 9's last four
+#            programs, about 3 min each on an H100, so two calls on one warm machine, the second
+#            continuing the first's saves); its 128 x 170 cells are docs/records/dqn_table_images_128_30seeds_50k_h100/
 #   phase 12: the CQ(lambda) advisor sweep at its GPU replicates (576 cells x 200 runs, kinematic; README,
 #            CQ(lambda)), then IT_bf wall following at 1000 robots in the time left (phase 7's first half)
 # 2026-12-14 on one H100, with the MJX numerics of that morning (two Newton iterations,
@@ -36,6 +39,8 @@
 # (cq_lambda_vs_q_lambda --set env.backend=mjx) 383 s, phase 2 190 s, phase 3 85 s.
 # 2026-12-19 on one H200, current defaults: phase 6 227 s, phase 10 464 s (.warp1 carried with phase 6,
 # .warp2 with a short call, .warp3 with phase 10, on one warm machine; benchmarks/records/2026-12-19-h200/).
+# 2026-12-23 on one H100: phase 6 279 s; phase 9's 128 x 170 programs about 6.5 min each, its 84 x 112 RGB
+# one about 3 min (benchmarks/records/2026-12-23-h100/).
 # 2026-12-20 on one H200: phase 11 194 s, phase 12 392 s, phase 7's second half alone 304 s, phase 8
 # 566 s (cut after the save at 40 000 episodes) + 147 s continuing (benchmarks/records/2026-12-20-h200/).
 set -u
@@ -85,6 +90,8 @@ case "$phase" in
    run $((585 - SECONDS)) python3 -m hrljax.cli run itbf_human_kinds --quiet --out gpu_results/itbf_human_kinds ;;
 8) run 585 python3 -m hrljax.cli run dqn_table_exploration --checkpoint-every 5000 --out gpu_results/dqn_table_exploration ;;
 9) run 585 python3 -m hrljax.cli run dqn_table_images --checkpoint-every 5000 --out gpu_results/dqn_table_images ;;
+13) run 585 python3 -m hrljax.cli run dqn_table_images --checkpoint-every 5000 \
+      --set 'env.image_size=["84x112","84x84"]' --out gpu_results/dqn_table_images_84 ;;
 6) run 130 python3 benchmarks/bench_mjx.py --runs 1,1000,2000,10000,32000 --repeats 1 --out "$OUT/bench_mjx.json"
    cp "$OUT/bench_mjx.json" /tmp/var/default.json
    variant cmdbuf "$cmdbuf" --actions 20 --repeats 1  # as the benchmark measured the default
