@@ -631,3 +631,21 @@ def test_a_setting_of_the_other_backend_is_said_to_change_nothing(capsys):
     # the list is the schema's: every setting documented as the MJX backend's is in it
     documented = {s.name for s in KinematicBagShake.schema if "(mjx backend" in s.doc or s.name.startswith("mjx_")}
     assert documented == set(MJX_ONLY)
+
+
+def test_a_choice_in_other_capitals_names_the_same_choice():
+    """'RGB' and '128X170' are the choices 'rgb' and '128x170' (normalised before any key or
+    table sees them); two values that differ only in case are one value listed twice."""
+    from hrljax.core.errors import SpecError, did_you_mean
+    from hrljax.core.settings import Choice
+    from hrljax.experiment.grid import resolve
+    from hrljax.experiment.spec import load_spec
+
+    grid = resolve(load_spec("dqn_table_images", overrides=["env.colour=RGB", 'env.image_size=["128X170","84x84"]']))
+    assert [a.values for a in grid.axes] == [("128x170", "84x84")]
+    assert {c.settings["env.colour"] for c in grid.cells} == {"rgb"}
+    with pytest.raises(SpecError, match="lists a value twice"):
+        resolve(load_spec("dqn_table_images", overrides=['env.image_size=["84x84","84X84"]']))
+    with pytest.raises(ValueError, match="differ only in case"):
+        Choice("c", "a", ("a", "A"), "a setting whose choices could not be told apart")
+    assert did_you_mean("GREY", ["rgb", "grey"]) == " (did you mean 'grey'?)"

@@ -65,6 +65,9 @@ class Setting:
             raise ValueError(f"setting {self.name}: unknown kind {self.kind!r}")
         if self.kind == "choice" and self.default not in self.choices:
             raise ValueError(f"setting {self.name}: default {self.default!r} not in choices")
+        if self.kind == "choice" and len({c.lower() for c in self.choices}) < len(self.choices):
+            raise ValueError(f"setting {self.name}: choices that differ only in case, {self.choices}: "
+                             "a value is matched whatever its capitals")
         if self.kind == "path" and not self.static:
             raise ValueError(f"setting {self.name}: a file is read when the program is built, so it is static")
 
@@ -102,6 +105,10 @@ class Setting:
         if self.kind == "choice":
             if isinstance(value, str) and value in self.choices:
                 return value
+            if isinstance(value, str):  # other capitals ('RGB', '128X170') name the same choice
+                same = [c for c in self.choices if c.lower() == value.lower()]
+                if len(same) == 1:
+                    return same[0]
             hint = did_you_mean(value, self.choices) if isinstance(value, str) else ""
             raise SpecError(bad + hint)
         if self.kind == "path":
