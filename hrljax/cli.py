@@ -174,7 +174,8 @@ def cmd_run(args) -> int:
         held = "nothing was run yet" if not isinstance(stop, Interrupted) else (
             f"{stop.done} of {stop.total} runs are saved in {stop.out}"
             + (", and the runs in progress at their last checkpoint" if stop.partial else ""))
-        print(f"\ninterrupted: {held}; rerun the same command to compute only the rest", file=sys.stderr)
+        tables = f" ('hrljax table {stop.out}' writes the tables of those)" if isinstance(stop, Interrupted) and stop.done else ""
+        print(f"\ninterrupted: {held}; rerun the same command to compute only the rest{tables}", file=sys.stderr)
         return 130
     text = (result.out / "summary.md").read_text()
     print(text)
@@ -217,9 +218,46 @@ def cmd_bench(args) -> int:
 COMMANDS = {"list": cmd_list, "show": cmd_show, "run": cmd_run, "table": cmd_table, "bench": cmd_bench}
 
 
+class _ReaderMayGo:
+    """A stream whose reader may go away (`hrljax run X 2>&1 | head`, a closed terminal or
+    `tee`): from then on what is written is dropped, so that long work goes on and saves its
+    results instead of stopping at the next line of progress."""
+
+    def __init__(self, stream):
+        self._stream, self.gone = stream, False
+
+    def write(self, text: str) -> int:
+        if not self.gone:
+            try:
+                return self._stream.write(text)
+            except BrokenPipeError:
+                self._go()
+        return len(text)
+
+    def flush(self) -> None:
+        if not self.gone:
+            try:
+                self._stream.flush()
+            except BrokenPipeError:
+                self._go()
+
+    def _go(self) -> None:
+        self.gone = True
+        try:  # the interpreter's own flush at exit then finds somewhere to write
+            os.dup2(os.open(os.devnull, os.O_WRONLY), self._stream.fileno())
+        except (OSError, ValueError):
+            pass
+
+    def __getattr__(self, name):  # isatty, fileno, encoding: the stream's own
+        return getattr(self._stream, name)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
+    streams = sys.stdout, sys.stderr
+    if args.command == "run":  # long work that writes a folder: finish it if the reader goes
+        sys.stdout, sys.stderr = _ReaderMayGo(sys.stdout), _ReaderMayGo(sys.stderr)
     try:
         code = COMMANDS[args.command](args)
         sys.stdout.flush()  # a closed pipe shows here, inside the handler below, not at exit
@@ -230,6 +268,8 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # `hrljax list | head`: the reader has gone; say nothing more
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
+    finally:
+        sys.stdout, sys.stderr = streams
 
 
 if __name__ == "__main__":

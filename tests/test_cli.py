@@ -110,6 +110,51 @@ def test_ctrl_c_says_how_many_runs_are_saved(tmp_path, monkeypatch, capsys):
     assert "Traceback" not in err
 
 
+def test_a_run_stopped_midway_leaves_no_tables_of_an_earlier_state(tmp_path, monkeypatch, capsys):
+    """Runs added to a folder, then the run stopped before its tables: the folder's old tables
+    (of fewer runs) are gone rather than read as this folder's, and ``hrljax table`` writes
+    those of what is saved."""
+    from hrljax.experiment.results import ResultStore
+
+    f = tmp_path / "f.toml"
+    f.write_text(TINY)
+    out = tmp_path / "o"
+    assert main(["run", str(f), "--quiet", "--out", str(out), "--seeds", "1"]) == 0
+    assert (out / "summary.md").exists() and (out / "curves.png").exists()
+    write = ResultStore.write_chunk
+
+    def write_then_stop(self, *args):
+        write(self, *args)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(ResultStore, "write_chunk", write_then_stop)
+    capsys.readouterr()
+    assert main(["run", str(f), "--quiet", "--out", str(out), "--seeds", "3", "--chunk-size", "1"]) == 130
+    assert f"'hrljax table {out}' writes the tables of those" in capsys.readouterr().err
+    assert not (out / "summary.md").exists() and not (out / "curves.png").exists()
+    assert (out / "meta.json").exists()  # the earlier session's record stays
+    monkeypatch.undo()
+    assert main(["table", str(out)]) == 0
+    assert "| 2 |" in (out / "summary.md").read_text()  # 2 of the 3 runs: the first and the one saved
+
+
+def test_a_run_whose_reader_goes_away_still_finishes(tmp_path):
+    """``hrljax run X 2>&1 | head -1``: the pipe closes while the run prints its progress; the
+    run goes on, quietly, and writes its folder (it stopped at the next line of progress)."""
+    import subprocess
+    import sys
+
+    f = tmp_path / "f.toml"
+    f.write_text(TINY)
+    out = tmp_path / "o"
+    p = subprocess.Popen([sys.executable, "-m", "hrljax.cli", "run", str(f), "--out", str(out)],
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, bufsize=0, cwd=ROOT)
+    assert p.stdout.read(10)  # the first line of progress, then the reader goes
+    p.stdout.close()
+    assert p.wait(timeout=300) == 0
+    assert (out / "summary.md").exists() and "| 2 |" in (out / "summary.md").read_text()
+
+
 def test_fresh_removes_what_an_earlier_experiment_wrote_and_keeps_yours(tmp_path, capsys):
     """``--fresh`` over another experiment's folder: its figures and tables go (they would
     read as this run's), the user's own files stay, and the run names only its own figures."""

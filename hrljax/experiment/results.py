@@ -224,8 +224,9 @@ class ResultStore:
         identity = grid_identity(grid)
         spec_path = self.out / SPEC
         self.extends: tuple[int, int, int] | None = None  # (shared, new, left) cells, where the grid changed
+        self._old_record: dict = {}  # the folder's spec.json before this run (which figures it wrote)
         if spec_path.exists():
-            old = json.loads(spec_path.read_text())
+            old = self._old_record = json.loads(spec_path.read_text())
             if old.get("identity") != identity:
                 kept = [*(self.out / DONE).glob("part-*.parquet"), *(self.out / PARTIAL).glob("*")]
                 if not fresh and not kept:
@@ -258,6 +259,14 @@ class ResultStore:
         for name in (RUNS, DONE, PARTIAL):
             shutil.rmtree(self.out / name, ignore_errors=True)
         for name in (*TABLES, META, *figure_files(old)):
+            (self.out / name).unlink(missing_ok=True)
+
+    def drop_tables(self) -> None:
+        """Remove the tables and figures of the runs so far, before runs are added: a run
+        stopped before it writes new ones (killed, its terminal closed) would otherwise leave
+        tables that read as this folder's and miss its newest runs. ``meta.json`` stays (it
+        records the earlier sessions); ``hrljax table DIR`` writes the tables of what is saved."""
+        for name in (*TABLES, *figure_files(self._old_record), *figure_files(spec_record(self.grid))):
             (self.out / name).unlink(missing_ok=True)
 
     def _drop_orphans(self) -> None:

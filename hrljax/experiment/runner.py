@@ -501,6 +501,8 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
             progress.log(f"  note: runs in {out} were made by commit(s) {', '.join(sorted(made_by))}; this is "
                          f"{environment['git_commit']}: the folder will mix them (--fresh to start again)")
     started = time.time()
+    if total and jax.process_index() == 0:
+        store.drop_tables()
     try:
         with progress.bar(total) as bar:
             for group, todo, pieces in zip(grid.groups, todo_by_group, segments):
