@@ -192,9 +192,10 @@ def test_lifelong_trial_refuses_other_components():
         trial.make(env, Itbf({}), None)
 
 
-def test_trace_is_the_same_run_and_draws(tmp_path):
+def test_trace_is_the_same_run_and_draws(tmp_path, monkeypatch):
     """The trace (for the trajectory figure) replays the run's own periods: its punishments
-    per lap are the run's; the environment draws it as a PNG with both maps."""
+    per lap are the run's; the environment draws it as a PNG with both maps, where the human
+    put the robot back, and arrowheads in its direction of travel."""
     env = WallFollow({"laser_beams": 15})
     learner = Itbf({"n_decision": 4, "n_observation": 2, "max_states": 24})
     adv, trial = Punisher(), LifelongTrial({"laps": 1, "unseen_laps": 1})
@@ -207,8 +208,25 @@ def test_trace_is_the_same_run_and_draws(tmp_path):
     assert live.sum() == m["steps"].sum() and not live[-1]  # the whole run, and then nothing
     for lap in (0, 1):
         assert rec["punished"][live & (rec["lap"] == lap)].sum() == m["punishments"][lap]
+    from hrljax.envs.wall_follow import put_back
+
+    for on_map in (0, 1):  # each punishment the run goes on from has its put-back point: the next step on that map
+        here, pun = (rec["unseen"] == on_map) & live, rec["punished"] & live
+        frm, to = put_back(here, pun)
+        last = np.flatnonzero(here)[-1]
+        assert len(frm) == pun[here].sum() - pun[last] and np.all(here[to]) and np.all(to > frm)
+        assert np.all([not here[f + 1:t].any() for f, t in zip(frm, to)])
+    from matplotlib.figure import Figure
+
+    drawn = {}
+    save = Figure.savefig
+    monkeypatch.setattr(Figure, "savefig", lambda fig, *a, **kw: (drawn.update(
+        labels=[t.get_text() for ax in fig.axes for t in ax.get_legend().get_texts()],
+        arrows=sum(len(ax.texts) for ax in fig.axes)), save(fig, *a, **kw)))
     env.draw_run(tmp_path / "run.png", rec, params["env"], title="test")
     assert (tmp_path / "run.png").stat().st_size > 10_000
+    assert "put back by the human (dotted: carried)" in drawn["labels"] and "punished" in drawn["labels"]
+    assert drawn["arrows"] > 10  # arrowheads along the path: which way the robot drove
 
 
 def test_the_experiment_runs_end_to_end_from_the_command_line(tmp_path):

@@ -345,8 +345,10 @@ class WallFollow(Env):
 
     def draw_run(self, path, records, params, title=""):
         """The course of one learning run (``records`` of the lifelong trial's trace), one
-        panel per map: the walls, the reference path, the robot's path coloured by lap and
-        a circle where each punishment was given (the paper's Figs. 3-5)."""
+        panel per map: the walls, the reference path, the robot's path coloured by lap with
+        arrowheads in its direction of travel, a circle where each punishment was given (the
+        paper's Figs. 3-5) and a dot where the human put the robot back, joined to it by a
+        dotted line (the carry, not a path driven)."""
         import matplotlib
 
         matplotlib.use("Agg")
@@ -374,10 +376,17 @@ class WallFollow(Env):
                 cut = np.flatnonzero(punished[sel]) + 1  # the human carries the robot: no line
                 ax.plot(np.insert(x[sel], cut, np.nan), np.insert(y[sel], cut, np.nan), color=cmap(i), lw=0.8,
                         label=f"lap {k + 1}: {int(punished[sel].sum())} punished")
+                for stroke in np.split(np.flatnonzero(sel), cut):
+                    _arrowheads(ax, x[stroke], y[stroke], cmap(i))
             hit = here & punished
-            ax.scatter(x[hit], y[hit], s=60, facecolors="none", edgecolors="red", lw=1.2, zorder=5)
+            ax.scatter(x[hit], y[hit], s=60, facecolors="none", edgecolors="red", lw=1.2, zorder=5,
+                       label="punished")
+            frm, to = put_back(here, punished)
+            ax.plot(np.stack([x[frm], x[to], np.full(len(to), np.nan)]).T.ravel(),
+                    np.stack([y[frm], y[to], np.full(len(to), np.nan)]).T.ravel(), color="0.3", lw=0.6, ls=":")
+            ax.scatter(x[to], y[to], s=9, color="0.15", zorder=6, label="put back by the human (dotted: carried)")
             ax.set_aspect("equal")
-            ax.set_title(f"{names[m]} ({'unseen' if m else 'training'}): red circles = punishments", fontsize=10)
+            ax.set_title(f"{names[m]} ({'unseen' if m else 'training'})", fontsize=10)
             ax.legend(fontsize=7, loc="upper right" if m == 0 else "upper center", ncol=2)
             ax.set_xlabel("x (m)")
             ax.set_ylabel("y (m)")
@@ -385,6 +394,26 @@ class WallFollow(Env):
         fig.tight_layout()
         fig.savefig(path, dpi=120)
         plt.close(fig)
+
+
+def put_back(here: np.ndarray, punished: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of each punishment on one map (``here``) that the run goes on from, and of the
+    step after it, where the robot is again after the human put it back (``relocate``)."""
+    idx = np.flatnonzero(here)
+    frm = idx[:-1][punished[idx[:-1]]]
+    return frm, idx[np.searchsorted(idx, frm) + 1]
+
+
+def _arrowheads(ax, x: np.ndarray, y: np.ndarray, color, every_m: float = 1.5) -> None:
+    """Arrowheads along one stroke of the robot's path, one per ``every_m`` metres travelled,
+    pointing the way it drove."""
+    if len(x) < 2:
+        return
+    travelled = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
+    for d in np.arange(every_m / 2, travelled[-1], every_m):
+        i = min(int(np.searchsorted(travelled, d)), len(x) - 1)
+        ax.annotate("", xy=(x[i], y[i]), xytext=(x[i - 1], y[i - 1]),
+                    arrowprops=dict(arrowstyle="-|>", color=color, lw=0.8, mutation_scale=7))
 
 
 def nominal_lap_steps(env: WallFollow, m: int, params) -> int:
