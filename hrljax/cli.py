@@ -100,12 +100,13 @@ def cmd_list(args) -> int:
 def cmd_show(args) -> int:
     from hrljax.core import registry
     from hrljax.experiment.grid import resolve
-    from hrljax.experiment.runner import check_reporting
+    from hrljax.experiment.runner import check_reporting, checkpoint_segments
     from hrljax.experiment.spec import COMPONENT_KINDS, load_spec
 
     spec = load_spec(args.experiment, overrides=args.set)
     grid = resolve(spec)
     check_reporting(spec, grid)  # what run would refuse before compiling
+    saved_every = sorted({p[2] for g in grid.groups if (p := checkpoint_segments(g, spec.checkpoint_every))})
     print(f"{spec.name}: {spec.title}")
     if spec.paper:
         print(f"paper: {spec.paper}")
@@ -126,8 +127,9 @@ def cmd_show(args) -> int:
         print(f"  program {g.index + 1}: {grid.program_label(g)} ({len(g.cells)} cells)")
     for note in grid.notes:
         print(f"  note: {note}")
-    if spec.checkpoint_every:
-        print(f"  runs in progress saved every {spec.checkpoint_every} episodes at most (experiment.checkpoint_every)")
+    if saved_every:
+        print(f"  runs in progress saved every {' or '.join(map(str, saved_every))} episodes "
+              f"(experiment.checkpoint_every = {spec.checkpoint_every})")
     for kind in ("env", "learner", "advisor", "trial"):
         names = sorted({c.settings.get(f"{kind}.name") for c in grid.cells} - {None})
         for name in names:

@@ -28,7 +28,8 @@ BAD = [
     (["--set", "env.n_objects=2.5"], ["env.n_objects", "whole number"]),
     (["--chunk-size", "0"], ["--chunk-size", ">= 1"]),
     (["--checkpoint-every", "-1"], ["--checkpoint-every -1", "0 (never) or a number of episodes"]),
-    (["--checkpoint-every", "7", "--set", "trial.episodes=53"], ["checkpoint_every = 7", "divides trial.episodes = 53"]),
+    (["--checkpoint-every", "7", "--set", "trial.episodes=53"], ["(--checkpoint-every) = 7", "divides trial.episodes = 53",
+                                                                "the nearest allowed: 1 or 53"]),
     (["--max-memory", "lots"], ["--max-memory", "8GB"]),
     (["--max-memory", "inf"], ["--max-memory", "positive, finite"]),
     (["--max-memory", "8"], ["--max-memory '8': a size without a unit is bytes", "8GB or 8MiB"]),
@@ -210,6 +211,14 @@ def test_replicates_set_on_the_command_line_win_over_replicates_cpu():
 
     assert load_spec("cq_lambda_vs_q_lambda").replicates in (200, 1000)  # its replicates_cpu, or on a GPU replicates
     assert load_spec("cq_lambda_vs_q_lambda", overrides=["experiment.replicates=7"]).replicates == 7
+
+
+def test_show_refuses_a_checkpoint_length_run_would_refuse_and_names_the_one_it_uses(capsys):
+    assert main(["show", "q_lambda_bag_shake", "--set", "trial.episodes=53", "--set",
+                 "experiment.checkpoint_every=7"]) == 2
+    assert "the nearest allowed: 1 or 53" in capsys.readouterr().err
+    assert main(["show", "q_lambda_bag_shake", "--set", "experiment.checkpoint_every=30"]) == 0
+    assert "runs in progress saved every 25 episodes (experiment.checkpoint_every = 30)" in capsys.readouterr().out
 
 
 def test_unknown_experiment_suggests_the_closest(capsys):

@@ -384,10 +384,15 @@ def test_checkpoints_are_refused_where_they_cannot_be_made(tmp_path):
     assert [trial.segment_length(n) for n in (5000, 3000, 10**6, 100)] == [5000, 2500, 50_000, 100]
     with pytest.raises(SpecError, match="experiment.checkpoint_every = 0 is out of range"):
         load_spec(tiny(experiment__checkpoint_every=0))
-    with pytest.raises(SpecError, match="experiment.checkpoint_every = 4 is not allowed: no whole number of "
-                                        r"trial.block = 1 episodes between 2 and 4 divides trial.episodes = 7"):
+    with pytest.raises(SpecError, match=r"checkpoint_every \(--checkpoint-every\) = 4 is not allowed: .* each a "
+                                        r"length that divides trial.episodes = 7, .*; the nearest allowed: 1 or 7$"):
         run_experiment(load_spec(tiny(experiment__checkpoint_every=4, trial__episodes=7)),
                        RunOptions(out=tmp_path / "a", progress=False))
+    blocks = EpisodicTrial({"episodes": 700, "block": 100})
+    with pytest.raises(SpecError, match="each a whole number of trial.block = 100 episodes that divides "
+                                        "trial.episodes = 700, .*; the nearest allowed: 100 or 700$"):
+        blocks.segment_length(600)
+    assert [blocks.segment_length(n) for n in (100, 700)] == [100, 700]  # the two it names are allowed
     with pytest.raises(SpecError, match="experiment.checkpoint_every: the lifelong trial cannot"):
         run_experiment(load_spec("itbf_wall_following", replicates=1), RunOptions(
             out=tmp_path / "b", progress=False, checkpoint_every=2))

@@ -112,10 +112,14 @@ class EpisodicTrial(Trial):
         most = min(every, episodes)
         fits = [n for n in range(block, most + 1, block) if episodes % n == 0]
         if not fits or 2 * fits[-1] < most:
+            lengths = [n for n in range(block, episodes + 1, block) if episodes % n == 0]
+            nearest = sorted({max([n for n in lengths if n <= every], default=lengths[0]),
+                              min([n for n in lengths if n >= every], default=lengths[-1])})
+            whole = f"a whole number of trial.block = {block} episodes that " if block > 1 else "a length that "
             raise SpecError(
-                f"experiment.checkpoint_every = {every} is not allowed: no whole number of trial.block = {block} "
-                f"episodes between {(most + 1) // 2} and {most} divides trial.episodes = {episodes}; "
-                f"use a divisor of {episodes}")
+                f"experiment.checkpoint_every (--checkpoint-every) = {every} is not allowed: runs in progress are "
+                f"saved after pieces of equal length, each {whole}divides trial.episodes = {episodes}, and at "
+                f"least half the length asked for; the nearest allowed: {' or '.join(map(str, nearest))}")
         return fits[-1]
 
     def _build(self, env, learner, advisor=None, return_state=False, segment_length=None):
