@@ -387,12 +387,12 @@ class WallFollow(Env):
             ax.scatter(x[to], y[to], s=9, color="0.15", zorder=6, label="put back by the human (dotted: carried)")
             ax.set_aspect("equal")
             ax.set_title(f"{names[m]} ({'unseen' if m else 'training'})", fontsize=10)
-            ax.legend(fontsize=7, loc="upper right" if m == 0 else "upper center", ncol=2)
+            ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=3, frameon=False)  # off the path
             ax.set_xlabel("x (m)")
             ax.set_ylabel("y (m)")
         fig.suptitle(title, fontsize=10)
         fig.tight_layout()
-        fig.savefig(path, dpi=120)
+        fig.savefig(path, dpi=120, bbox_inches="tight")  # the legends below the maps
         plt.close(fig)
 
 
