@@ -140,10 +140,16 @@ def test_a_selection_that_matches_nothing_is_named_not_dropped(tmp_path):
     with pytest.raises(SpecError, match=r"paper 'a mistyped cell': learner.alpha = 0.07 is none of the values"):
         run_experiment(load_spec(raw), RunOptions(out=tmp_path / "typo", progress=False))
     raw["paper"][-1]["where"] = {"learner.alpha": 0.1}
+    raw["figure"] = [  # figures on the narrowed-away value: named with the rest, not drawn blank (or crashing)
+        {"name": "hm", "kind": "heatmap", "metric": "reward", "x": "learner.alpha", "y": "learner.gamma",
+         "facet": "learner.lambda", "where": {"learner.alpha": 0.1}},
+        {"name": "ep", "metric": "reward", "where": {"learner.alpha": 0.1}}]
     out = tmp_path / "unmatched"
     run_experiment(load_spec(raw, overrides=["learner.alpha=[0.05]"]), RunOptions(out=out, progress=False))
     text = (out / "summary.md").read_text()
     assert "## Left out" in text and "paper 'a mistyped cell' (learner.alpha=0.1)" in text
+    assert "figure 'hm' (learner.alpha=0.1)" in text and "figure 'ep' (learner.alpha=0.1)" in text
+    assert not (out / "hm.png").exists() and not (out / "ep.png").exists() and (out / "curves.png").exists()
     assert "mean time" in pd.read_csv(out / "paper_vs_ours.csv")["claim"].tolist()  # the others stay
 
 

@@ -307,6 +307,9 @@ def heatmap(ctx, prs: pd.DataFrame, fig_spec, column: str) -> None:
     check_heatmap_axes([c["settings"] for c in ctx.cells], fig_spec)
     keep = {c["index"] for c in cells}
     sub = prs[prs["cell"].isin(keep) & ~prs["nonfinite"]]
+    if sub.empty:  # its cells have no finished runs yet (a folder in progress): nothing to draw
+        (ctx.out / fig_spec.file).unlink(missing_ok=True)
+        return
     for axis in (fig_spec.x, fig_spec.y, fig_spec.facet):
         if axis and axis not in sub.columns:  # a setting, not a grid column: each cell's own value
             sub = sub.assign(**{axis: sub["cell"].map({c["index"]: c["settings"][axis] for c in ctx.cells})})

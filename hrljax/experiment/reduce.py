@@ -641,9 +641,8 @@ def write_summary(out: Path, last: int | None = None, write: bool = True) -> str
     cells = cell_table(ctx, prs)
     claims = claim_table(ctx, prs)
     compares = compare_table(ctx, prs)
-    for fig in ctx.figures:  # so that a figure selecting nothing is named in the summary too
-        if fig.where:
-            ctx.select(fig.where, f"figure '{fig.name}'")
+    empty = {fig.name for fig in ctx.figures  # a figure selecting nothing is named in the summary, not drawn
+             if fig.where and not ctx.select(fig.where, f"figure '{fig.name}'")}
     text = markdown(ctx, cells, claims, compares)
     if not write:
         return text
@@ -665,7 +664,9 @@ def write_summary(out: Path, last: int | None = None, write: bool = True) -> str
 
     plots.learning_curves(ctx, runs)
     for fig in ctx.figures:
-        if fig.kind == "heatmap":
+        if fig.name in empty:  # nothing to draw (an axis narrowed with --set): no blank picture either
+            (ctx.out / fig.file).unlink(missing_ok=True)
+        elif fig.kind == "heatmap":
             plots.heatmap(ctx, prs, fig, stat_column(ctx, fig.metric, fig.window))
         elif fig.kind in RUN_FIGURES:
             from hrljax.experiment.policy import render_run_figure
