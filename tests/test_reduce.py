@@ -244,13 +244,44 @@ def test_a_share_of_runs_gets_the_exact_binomial_interval():
     'outside'; values that are not all 0 or 1 keep the bootstrap."""
     for k, n in ((0, 6), (14, 20), (20, 20), (1, 4)):
         x = np.r_[np.ones(k), np.zeros(n - k)]
-        ci = stats.mean_ci(x)
+        ci = stats.mean_ci(x, share=True)
         lo = 0.0 if k == 0 else sps.beta.ppf(0.025, k, n - k + 1)
         hi = 1.0 if k == n else sps.beta.ppf(0.975, k + 1, n - k)
         assert ci.method == "binomial" and ci.mean == k / n
         np.testing.assert_allclose([ci.lo, ci.hi], [lo, hi], rtol=1e-9)
-    assert stats.mean_ci(np.zeros(6)).hi > 0.2  # 0 of 6 cannot exclude a true 20 %
-    assert stats.mean_ci([0.0, 0.5, 1.0, 1.0]).method == "bootstrap"
+    assert stats.mean_ci(np.zeros(6), share=True).hi > 0.2  # 0 of 6 cannot exclude a true 20 %
+    assert stats.mean_ci([0.0, 0.5, 1.0, 1.0], share=True).method == "bootstrap"
+    assert stats.mean_ci(np.zeros(6)).method == "exact"  # a count that was 0 in every run is not a share
+    assert stats.mean_ci([0.0, 1.0, 0.0, 0.0]).method == "bootstrap"
+
+
+def test_only_an_indicator_over_one_row_is_a_share_of_runs(tmp_path):
+    """From a user walkthrough: MINT's beta (a schedule, 1.0 in every run's last episodes),
+    a count that was 0 everywhere and a 10-episode mean of 0/1 values got the binomial
+    interval because their values happened to be 0 or 1. Now only a metric declared an
+    indicator (success here), over a window of one row, is a share of runs."""
+    from hrljax.experiment.reduce import Context, cell_table, per_run_stats
+    from hrljax.experiment.spec import TableSpec
+
+    runs = pd.DataFrame({"cell": 0, "replicate": np.repeat(np.arange(4), 3), "episode": np.tile([1, 2, 3], 4),
+                         "success": [0, 1, 1, 1, 0, 0, 0, 0, 0, 1, 1, 1], "beta": 1.0, "count": 0.0})
+    record = {"columns": [], "replicates": 4, "seed": 0, "groups": [{"index": 0, "metrics": ["success", "beta", "count"]}],
+              "cells": [{"index": 0, "label": {}, "settings": {}, "group": 0}],
+              "metrics": [{"name": "success", "better": 1, "indicator": True},
+                          {"name": "beta", "better": 0, "indicator": False},
+                          {"name": "count", "better": 0, "indicator": False}]}
+
+    def table(last):
+        ctx = Context(tmp_path, record, TableSpec(["success", "beta", "count"], last, [], []), [], [], [])
+        return cell_table(ctx, per_run_stats(ctx, runs)).iloc[0]
+
+    one = table(1)  # success over the last episode: 2 of 4 runs, Clopper-Pearson
+    np.testing.assert_allclose([one["success:last:lo"], one["success:last:hi"]],
+                               [sps.beta.ppf(0.025, 2, 3), sps.beta.ppf(0.975, 3, 2)], rtol=1e-9)
+    assert one["beta:last:lo"] == one["beta:last:hi"] == 1.0  # exact: one value everywhere
+    assert one["count:all:lo"] == one["count:all:hi"] == 0.0
+    two = table(2)  # the same 0/1 values as means of two episodes: a bootstrap, not a share of runs
+    assert two["success:last:mean"] == 0.5 and two["success:last:lo"] == 0.0
 
 
 def test_lifelong_rows_say_which_laps_are_unseen():

@@ -54,6 +54,9 @@ class MetricSpec:
     ``agg`` is ``"sum"`` (summed over the steps taken), ``"last"`` (its value at the
     episode's last step) or ``"episode"`` (produced once per episode by a learner).
     ``better`` is +1 where higher is better, -1 where lower is, 0 where neither.
+    ``indicator`` marks a metric whose every value is 0 or 1 by construction (did it succeed,
+    was the policy optimal at the test): read over one row, its mean over runs is a share of
+    runs, and the tables give it the exact binomial interval.
     """
 
     name: str
@@ -61,6 +64,7 @@ class MetricSpec:
     doc: str
     unit: str = ""
     better: int = 0
+    indicator: bool = False
 
 
 class Transition(NamedTuple):

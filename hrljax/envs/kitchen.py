@@ -193,7 +193,7 @@ class Kitchen(Env):
     name = "kitchen"
     schema = kitchen_schema()
     summary = "add the recipe's ingredients to a bowl (MINT-RL Sec. 4.1): 648 states, 7 actions"
-    metrics = (MetricSpec("success", "last", "the bowl holds exactly the recipe", "", +1),)
+    metrics = (MetricSpec("success", "last", "the bowl holds exactly the recipe", "", +1, indicator=True),)
     eval_rollouts = 20  # Sec. 4.1.1: the policy after each episode averaged over 20 runs
 
     @classmethod

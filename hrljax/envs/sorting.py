@@ -95,7 +95,7 @@ class Sorting(Env):
     name = "sorting"
     schema = sorting_schema()
     summary = "sort an object into a box by its hidden weight (MINT-RL Sec. 4.2): 12 states, 6 actions"
-    metrics = (MetricSpec("success", "last", "the object was dropped into the right box", "", +1),)
+    metrics = (MetricSpec("success", "last", "the object was dropped into the right box", "", +1, indicator=True),)
     eval_rollouts = 50  # Sec. 4.2.2: averaged over 50 simulated evaluation runs
 
     @property

@@ -267,6 +267,23 @@ def per_run_stats(ctx: Context, runs: pd.DataFrame) -> pd.DataFrame:
     return df.merge(labels, on="cell", how="left") if len(labels.columns) > 1 else df
 
 
+def _is_share(ctx: Context, col: str, sub: pd.DataFrame) -> bool:
+    """Whether per-run column ``col`` ("metric:window") is 0 or 1 by construction, so that its
+    mean over runs is a share of runs (exact binomial interval): an indicator metric read over
+    one row. A folder written before metrics declared ``indicator`` keeps the rule of then:
+    a share wherever every value is 0 or 1."""
+    name, _, window = col.rpartition(":")
+    info = ctx.metric_info.get(name)
+    if info is None:  # a ratio
+        return False
+    if "indicator" not in info:
+        return True
+    if not info["indicator"] or not len(sub):
+        return False
+    n = int(sub["n_episodes"].max())
+    return (min(ctx.table.last, n) if window == "last" else n) == 1
+
+
 def stat_column(ctx: Context, stat: str, window: str) -> str:
     if any(t.name == stat for t in ctx.table.thresholds):
         return stat
@@ -285,7 +302,7 @@ def cell_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
             for window in ("all", "last"):
                 col = f"{name}:{window}"
                 if col in sub:
-                    ci = stats.mean_ci(sub[col])
+                    ci = stats.mean_ci(sub[col], share=_is_share(ctx, col, sub))
                     row[f"{col}:mean"], row[f"{col}:lo"], row[f"{col}:hi"] = ci.mean, ci.lo, ci.hi
         for t in ctx.table.thresholds:
             if t.name in sub:
@@ -309,7 +326,7 @@ def claim_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                 mi = stats.median_iqr(sub[col])
                 ours, lo, hi, what = mi.median, mi.q25, mi.q75, "median [IQR]"
             else:
-                ci = stats.mean_ci(sub[col])
+                ci = stats.mean_ci(sub[col], share=_is_share(ctx, col, sub))
                 ours, lo, hi, what = ci.mean, ci.lo, ci.hi, "mean [95% CI]"
             # an IQR may end at "never" (+inf): a paper value above its lower quartile is inside
             inside = None if np.isnan(lo) or np.isnan(hi) else bool(lo <= claim.value <= hi)
@@ -519,8 +536,8 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
         parts.append(f"Paper: {rec['paper']}. ")
     cells_line = f"{len(ctx.cells)} cell{'s' if len(ctx.cells) != 1 else ''} x {rec['replicates']} replicates"
     parts.append(f"{cells_line}, experiment seed {rec['seed']}. "
-                 f"Means over runs with 95 % CIs (percentile bootstrap; exact binomial where every run's value is "
-                 f"0 or 1, a share of runs; normal-theory for cells of more than {stats.BOOTSTRAP_MAX_N:,} runs); 'last {last}' is the mean over each run's "
+                 f"Means over runs with 95 % CIs (percentile bootstrap; exact binomial for a share of runs, a 0-or-1 "
+                 f"metric such as success or OPCR over one row; normal-theory for cells of more than {stats.BOOTSTRAP_MAX_N:,} runs); 'last {last}' is the mean over each run's "
                  f"last {ctx.row_label(last)}; episodes-to-threshold columns are median [IQR] (share of runs reaching it).")
     if rec.get("overrides"):  # what no column shows: a backend, an episode count set for the whole grid
         parts += ["", "Settings changed from the experiment file (--set): "
@@ -572,7 +589,7 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                   "runs a paper's number from one robot run is mostly 'outside' even where its claim (the "
                   "direction, the ordering, the rough size) holds; the CIs are percentile-bootstrap ones, "
                   "which cover a little less than 95 % in cells of few runs (about 90 % at 10), except for a "
-                  "share of runs (each run 0 or 1), whose exact binomial interval covers at least 95 %."]
+                  "share of runs (a 0-or-1 metric over one row), whose exact binomial interval covers at least 95 %."]
     if len(compares):
         parts += ["", "## Significance", ""]
         rows = []

@@ -205,7 +205,8 @@ def metric_records(grid: Grid) -> list[dict[str, Any]]:
     seen: dict[str, dict[str, Any]] = {}
     for g in grid.groups:
         for m in group_metrics(g):
-            seen.setdefault(m.name, {"name": m.name, "agg": m.agg, "doc": m.doc, "unit": m.unit, "better": m.better})
+            seen.setdefault(m.name, {"name": m.name, "agg": m.agg, "doc": m.doc, "unit": m.unit, "better": m.better,
+                                     "indicator": m.indicator})
     return list(seen.values())
 
 

@@ -3,10 +3,12 @@
 * :func:`mean_ci`: mean over runs with a 95 % percentile-bootstrap confidence interval
   (2000 resamples, seeded, so a table is reproducible); above ``BOOTSTRAP_MAX_N`` runs
   the bootstrap distribution of a mean is normal to within its own resampling noise and
-  the normal-theory interval is used instead (the table's caption says so). Where every
-  run's value is 0 or 1 (did it converge, did it succeed: the mean is a share of runs) the
-  interval is the exact binomial (Clopper-Pearson) one: a bootstrap of six runs that all
-  failed is [0, 0], which no share of runs can be known to be from six.
+  the normal-theory interval is used instead (the table's caption says so). For a share of
+  runs (``share``: an indicator metric, such as did it succeed or was the policy optimal,
+  read over one row, so that each run's value is 0 or 1 by construction) the interval is the
+  exact binomial (Clopper-Pearson) one: a bootstrap of six runs that all failed is [0, 0],
+  which no share of runs can be known to be from six. Values that merely happen to be 0 or 1
+  (a count that was 0 in every run) keep the interval of their kind.
 * :func:`median_iqr`: median and quartiles of "episodes to a threshold", where a run
   that never reaches it is +inf (so the median is "never" when half the runs or more never
   do) and NaN means "not measured" (left out).
@@ -39,10 +41,10 @@ class MeanCI:
     lo: float
     hi: float
     n: int
-    method: str  # "bootstrap" | "normal" | "binomial" (every value 0 or 1) | "exact" (all values equal) | "-" (n < 2)
+    method: str  # "bootstrap" | "normal" | "binomial" (a share of runs) | "exact" (all values equal) | "-" (n < 2)
 
 
-def mean_ci(values, level: float = LEVEL, seed: int = 0) -> MeanCI:
+def mean_ci(values, level: float = LEVEL, seed: int = 0, share: bool = False) -> MeanCI:
     x = np.asarray(values, np.float64)
     x = x[np.isfinite(x)]
     n = len(x)
@@ -51,7 +53,7 @@ def mean_ci(values, level: float = LEVEL, seed: int = 0) -> MeanCI:
     m = float(x.mean())
     if n == 1:
         return MeanCI(m, np.nan, np.nan, 1, "-")
-    if np.all((x == 0.0) | (x == 1.0)):  # each run 0 or 1: the mean is a share of runs (an OPCR)
+    if share and np.all((x == 0.0) | (x == 1.0)):  # each run 0 or 1: the mean is a share of runs (an OPCR)
         k = int(x.sum())
         ci = stats.binomtest(k, n).proportion_ci(confidence_level=level, method="exact")
         return MeanCI(m, float(ci.low), float(ci.high), n, "binomial")

@@ -274,11 +274,11 @@ class CQLambda(QLambda):
     summary = "Q(lambda) that asks a linguistic advisor when L_ave < Lambda (CQ paper Figs. 3, 10)"
     uses_advisor = True
     metrics = (
-        MetricSpec("advised", "episode", "the episode was semi-autonomous (the advisor was asked)", "", 0),
-        MetricSpec("answered", "episode", "the advice changed at least one command from keep", "", 0),
+        MetricSpec("advised", "episode", "the episode was semi-autonomous (the advisor was asked)", "", 0, indicator=True),
+        MetricSpec("answered", "episode", "the advice changed at least one command from keep", "", 0, indicator=True),
         MetricSpec("l_ave", "episode", "L_ave of Eq. 4 that the mode decision used", "", +1),
         MetricSpec("lambda_threshold", "episode", "Lambda that the mode decision used (Eq. 6, Fig. 10)", "", 0),
-        MetricSpec("backup", "episode", "the back-up procedure reverted this episode's advice", "", 0),
+        MetricSpec("backup", "episode", "the back-up procedure reverted this episode's advice", "", 0, indicator=True),
         MetricSpec("adapt_phase", "episode", "Fig. 10 phase: 0 init, 1 semi-autonomous, 2 autonomous, 3 stop", "", 0),
     )
 

@@ -56,7 +56,7 @@ BASE_METRICS = (
 PROBE_METRICS = (
     MetricSpec("precision", "episode", "share of test observations on which the greedy policy acts best (last test)",
                "", +1),
-    MetricSpec("optimal", "episode", "1 if the greedy policy acted best on every test observation (last test)", "", +1),
+    MetricSpec("optimal", "episode", "1 if the greedy policy acted best on every test observation (last test)", "", +1, indicator=True),
 )
 
 

@@ -68,15 +68,15 @@ TRIAL_METRICS = (
     MetricSpec("bumps", "episode", "commands stopped by a wall", "", -1),
     MetricSpec("steps", "episode", "control periods of the lap", "", 0),
     MetricSpec("duration_s", "episode", "time of the lap", "s", -1),
-    MetricSpec("completed", "episode", "1 if the lap was completed within the step budget", "", +1),
-    MetricSpec("unseen", "episode", "1 if the lap is on the unseen map", "", 0),
+    MetricSpec("completed", "episode", "1 if the lap was completed within the step budget", "", +1, indicator=True),
+    MetricSpec("unseen", "episode", "1 if the lap is on the unseen map", "", 0, indicator=True),
     MetricSpec("deviation", "episode", "mean distance from the reference path", "m", -1),
     MetricSpec("predicted_tbf_s", "episode", "mean of the ensemble's estimated time before failure (Eq. 3)", "s", 0),
     MetricSpec("punishments_training", "episode", "punishments if this is a training lap, else 0", "", -1),
     MetricSpec("punishments_first", "episode", "punishments if this is the first lap, else 0", "", -1),
     MetricSpec("clean_from_here", "episode",
                "1 on a training lap after which (itself included) every training lap was completed "
-               "and none punished", "", +1),
+               "and none punished", "", +1, indicator=True),
     MetricSpec("punish_rate", "episode", "punishments per minute in the lap", "1/min", -1),
 )
 LEARNER_HOOKS = ("act", "reinforce", "lap_summary")

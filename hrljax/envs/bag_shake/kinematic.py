@@ -269,8 +269,8 @@ class KinematicBagShake(Env):
     metrics = (
         MetricSpec("duration_s", "last", "time to empty the bag (T of CQ Eq. 7)", "s", -1),
         MetricSpec("objects_out", "last", "objects registered by the scale", "", +1),
-        MetricSpec("success", "last", "the bag was emptied within the horizon", "", +1),
-        MetricSpec("knot_opened", "last", "the knot opened during the episode", "", +1),
+        MetricSpec("success", "last", "the bag was emptied within the horizon", "", +1, indicator=True),
+        MetricSpec("knot_opened", "last", "the knot opened during the episode", "", +1, indicator=True),
         MetricSpec("moves_x", "sum", "moves along X in the episode", "", 0),
         MetricSpec("moves_y", "sum", "moves along Y in the episode", "", 0),
         MetricSpec("moves_z", "sum", "moves along Z in the episode", "", 0),
