@@ -113,8 +113,9 @@ def test_ctrl_c_says_how_many_runs_are_saved(tmp_path, monkeypatch, capsys):
 
 def test_a_run_stopped_midway_leaves_no_tables_of_an_earlier_state(tmp_path, monkeypatch, capsys):
     """Runs added to a folder, then the run stopped before its tables: the folder's old tables
-    (of fewer runs) are gone rather than read as this folder's, and ``hrljax table`` writes
-    those of what is saved."""
+    (of fewer runs) are gone rather than read as this folder's, ``hrljax table`` writes those
+    of what is saved, and the stopped session's record (its code, machine, command) is kept
+    under ``earlier`` by the session that finishes the folder."""
     from hrljax.experiment.results import ResultStore
 
     f = tmp_path / "f.toml"
@@ -133,10 +134,15 @@ def test_a_run_stopped_midway_leaves_no_tables_of_an_earlier_state(tmp_path, mon
     assert main(["run", str(f), "--quiet", "--out", str(out), "--seeds", "3", "--chunk-size", "1"]) == 130
     assert f"'hrljax table {out}' writes the tables of those" in capsys.readouterr().err
     assert not (out / "summary.md").exists() and not (out / "curves.png").exists()
-    assert (out / "meta.json").exists()  # the earlier session's record stays
+    meta = json.loads((out / "meta.json").read_text())  # the stopped session's record, the first one's under it
+    assert "interrupted" in meta and "finished" not in meta and meta["skipped_runs"] == 1
+    assert [m["replicates"] for m in meta["earlier"]] == [1] and "finished" in meta["earlier"][0]
     monkeypatch.undo()
     assert main(["table", str(out)]) == 0
     assert "| 2 |" in (out / "summary.md").read_text()  # 2 of the 3 runs: the first and the one saved
+    assert main(["run", str(f), "--quiet", "--out", str(out), "--seeds", "3"]) == 0  # resumed: no session lost
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["skipped_runs"] == 2 and ["finished" in m for m in meta["earlier"]] == [True, False]
 
 
 def test_a_run_whose_reader_goes_away_still_finishes(tmp_path):

@@ -514,19 +514,30 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
     except KeyboardInterrupt:  # Ctrl-C: what is safe in the folder, for the message
         partial = any(store.partial_dir.glob("*.npz")) if store.partial_dir.exists() else False
         ours = {(c.cell_id, r) for c in grid.cells for r in range(grid.replicates)}  # not the folder's other runs
-        raise Interrupted(out, len(store.done_runs() & ours), grid.n_runs, partial) from None
+        saved = len(store.done_runs() & ours)
+        if (saved > result.skipped_runs or partial) and jax.process_index() == 0:
+            # this session's record, which the session that finishes the folder keeps under "earlier"
+            store.write_meta(session_meta(spec, grid, environment, result, started, interrupted=True))
+        raise Interrupted(out, saved, grid.n_runs, partial) from None
     if jax.process_index() == 0:
-        meta = dict(environment, finished=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
-        meta.update({
-            "experiment": spec.name, "source": spec.source, "source_sha256": spec.source_sha256,
-            "overrides": spec.overrides, "seed": spec.seed, "replicates": spec.replicates,
-            "cells": len(grid.cells), "runs": grid.n_runs, "command": " ".join(sys.argv),
-            "wall_s": time.time() - started, "groups": [t.record() for t in result.timings],
-            "skipped_runs": result.skipped_runs, "nonfinite_runs": result.nonfinite_runs,
-        })
-        store.write_meta(meta)
+        store.write_meta(session_meta(spec, grid, environment, result, started))
         reduce.write_summary(out)
     return result
+
+
+def session_meta(spec: ExperimentSpec, grid: Grid, environment: dict, result: RunResult, started: float,
+                 interrupted: bool = False) -> dict[str, Any]:
+    """``meta.json``'s record of one session: the code and machine, what was run, its timings."""
+    stamp = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+    meta = dict(environment, **({"interrupted": stamp} if interrupted else {"finished": stamp}))
+    meta.update({
+        "experiment": spec.name, "source": spec.source, "source_sha256": spec.source_sha256,
+        "overrides": spec.overrides, "seed": spec.seed, "replicates": spec.replicates,
+        "cells": len(grid.cells), "runs": grid.n_runs, "command": " ".join(sys.argv),
+        "wall_s": time.time() - started, "groups": [t.record() for t in result.timings],
+        "skipped_runs": result.skipped_runs, "nonfinite_runs": result.nonfinite_runs,
+    })
+    return meta
 
 
 def check_reporting(spec: ExperimentSpec, grid: Grid) -> None:
