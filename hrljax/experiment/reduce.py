@@ -355,6 +355,8 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
     for comp in ctx.compares:
         cells_a = ctx.select(comp.a, "compare.a")
         cells_b = ctx.select(comp.b, "compare.b")
+        if not cells_a or not cells_b:  # a side --set narrowed away: under "Left out", not a row of '-'
+            continue
         chosen = set(comp.a) | set(comp.b)
         chosen |= {k[: -len(".name")] for k in chosen if k.endswith(".name")}  # "learner.name" is column "learner"
         # every a cell with the b cells that agree with it on the settings the comparison
@@ -413,6 +415,8 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                     "paired_n": pt.n, "paired_t_p": pt.t_p, "wilcoxon_p": pt.wilcoxon_p,
                     "paper_a": pp.get("a", np.nan), "paper_b": pp.get("b", np.nan),
                     "paper_improvement_pct": paper_imp, "paper_p": pp.get("p", np.nan),
+                    # every run of both sides one value (both always succeed): nothing to test
+                    "constant": bool(len(fa) and len(fb) and np.ptp(np.concatenate([fa, fb])) == 0),
                 })
     table = pd.DataFrame(rows)
     if len(table):
@@ -420,7 +424,8 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
         # sharper test: paired t where the runs are paired, Welch where they are not
         paired_rows = table["paired_n"] > 0
         table["test"] = np.where(paired_rows, "paired t", "Welch")
-        table["holm_p"] = stats.holm(np.where(paired_rows, table["paired_t_p"], table["welch_p"]))
+        sharper = np.where(paired_rows, table["paired_t_p"], table["welch_p"])
+        table["holm_p"] = stats.holm(np.where(table["constant"], np.nan, sharper))  # constant rows: not in the family
     return table
 
 
@@ -605,7 +610,7 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                          _pct(c["improvement_pct"]), _pct(c["paper_improvement_pct"]),
                          fmt(c["welch_p"]), fmt(c["mwu_p"]),
                          "-" if not c["paired_n"] else f"{fmt(c['paired_t_p'])} / {fmt(c['wilcoxon_p'])}",
-                         f"{fmt(c['holm_p'])} ({c['test']})", fmt(c["paper_p"]), f"{c['n_a']} / {c['n_b']}" + (
+                         "- (one value)" if c.get("constant") else f"{fmt(c['holm_p'])} ({c['test']})", fmt(c["paper_p"]), f"{c['n_a']} / {c['n_b']}" + (
                              f" ({int(c['paired_n'])} draws)" if c["paired_n"] and c["paired_n"] < c["n_a"] else "")])
         n_holm = int(compares["holm_p"].notna().sum())
         holm = f"Holm p (of {n_holm})" if n_holm else "Holm p"
@@ -629,7 +634,9 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                   "paired). The p values of those columns are each test's own; "
                   "'Holm p' adjusts the sharper test of each row (named beside it) for all the rows of this "
                   "table together (Holm's step-down method), so that rejecting every row with Holm p below "
-                  "0.05 keeps the chance of any false rejection in the table under 5 %."]
+                  "0.05 keeps the chance of any false rejection in the table under 5 %; a row whose runs all "
+                  "have one value on both sides ('one value': both always succeed, say) tests nothing and is "
+                  "left out of that family."]
     if ctx.unmatched:
         parts += ["", "## Left out", "",
                   "These select no cell of this grid (a value mistyped in the experiment file, or the grid "
