@@ -709,3 +709,21 @@ def test_a_choice_in_other_capitals_names_the_same_choice():
     with pytest.raises(ValueError, match="differ only in case"):
         Choice("c", "a", ("a", "A"), "a setting whose choices could not be told apart")
     assert did_you_mean("GREY", ["rgb", "grey"]) == " (did you mean 'grey'?)"
+
+
+def test_curves_name_up_to_30_cells_and_say_when_they_cannot(tmp_path, monkeypatch):
+    """From a user walkthrough: the 16 cells of a sweep had no legend (it stopped at 12) and
+    nothing said why. Up to 30 are named; beyond, the title says there is no legend."""
+    def read(fig):
+        return len(fig.legends[0].get_texts()) if fig.legends else 0, fig._suptitle.get_text()
+
+    for n in (16, 31):
+        got = saved_figures(monkeypatch, read)
+        f = tmp_path / f"sweep{n}.toml"
+        alphas = ", ".join(f"{0.01 * (i + 1):.2f}" for i in range(n))
+        f.write_text(TINY.replace("replicates = 2", "replicates = 1").replace("episodes = 3", "episodes = 2")
+                     .replace('name = "q_lambda"\n', f'name = "q_lambda"\nalpha = [{alphas}]\n'))
+        assert main(["run", str(f), "--quiet", "--out", str(tmp_path / f"o{n}")]) == 0
+        entries, title = got["curves.png"]
+        assert (entries, "no legend for" in title) == ((16, False) if n == 16 else (0, True)), title
+        assert n == 16 or "no legend for 31 cells" in title

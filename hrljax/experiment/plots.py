@@ -27,7 +27,7 @@ from hrljax.experiment.results import CURVES
 # Figures are built with matplotlib's object API (no pyplot), so writing them needs no GUI
 # backend and importing this module never changes the backend of a notebook.
 
-MAX_CELLS_IN_LEGEND = 12
+MAX_CELLS_IN_LEGEND = 30  # beyond, the colours cannot be told apart: the title says so instead
 
 
 def episode_bands(runs: pd.DataFrame, metric: str, smoothing: float | None = None, band: str = "ci") -> pd.DataFrame:
@@ -373,15 +373,18 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
     handles, labels = axes.flat[0].get_legend_handles_labels()
     bottom = 0.0
     if handles and len(handles) <= MAX_CELLS_IN_LEGEND:
-        ncol = legend_columns(fig, labels)
-        fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=8, frameon=False)
+        size = 8 if len(handles) <= 12 else 6.5
+        ncol = legend_columns(fig, labels, size)
+        fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=size, frameon=False)
         rows = int(np.ceil(len(handles) / ncol))
-        bottom = (0.1 + 0.17 * rows) / fig.get_figheight()  # the legend's rows (inches) below the axes
+        bottom = (0.1 + 0.17 * size / 8 * rows) / fig.get_figheight()  # the legend's rows (inches) below the axes
     rec, changed = ctx.record, settings_line(ctx, fig, 10, lines=2)
     row_name = ctx.trial_row() + "s"
     keys = ([f"dashed, or a diamond where the window is one {ctx.trial_row()}: the paper's number over the "
              f"{row_name} it refers to"] if any_means else [])
     keys += [f"dotted: its {row_name} to a threshold"] if any_thresholds else []
+    if len(handles) > MAX_CELLS_IN_LEGEND:
+        keys += [f"no legend for {len(handles)} cells: a [[figure]] with a where, or --set, draws fewer"]
     fig.suptitle(f"{rec['name']}: mean and 95 % band over {runs_per_cell(ctx)}"
                  + (f" ({'; '.join(keys)})" if keys else "") + changed, fontsize=10)
     fig.tight_layout(rect=(0, bottom, 1, 1))  # tight_layout makes room for the suptitle, all its lines
