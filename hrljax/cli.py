@@ -138,9 +138,10 @@ def cmd_show(args) -> int:
             print(f"\n[{kind}] {name}: {cls.summary}")
             for s in cls.schema:
                 val = cell.settings[f"{kind}.{s.name}"]
-                swept = any(a.kind == kind and a.key == s.name for a in grid.axes)
+                axis = next((a for a in grid.axes if a.kind == kind and a.key == s.name), None)
+                swept = axis is not None
                 tag = "static " if s.static else ""
-                shown = json.dumps(val, default=str)
+                shown = json.dumps(list(axis.values) if swept else val, default=str)  # an axis: all its values
                 print(f"  {s.name:<20} = {shown:<12} {'(grid axis) ' if swept else ''}{tag}{s.allowed()}"
                       f"{'; ' + s.unit if s.unit else ''}. {s.doc}" + (f" [{s.source}]" if s.source else ""))
     if spec.claims:

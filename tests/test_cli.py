@@ -225,6 +225,8 @@ def test_show_refuses_a_checkpoint_length_run_would_refuse_and_names_the_one_it_
     assert "the nearest allowed: 1 or 53" in capsys.readouterr().err
     assert main(["show", "q_lambda_bag_shake", "--set", "experiment.checkpoint_every=30"]) == 0
     assert "runs in progress saved every 25 episodes (experiment.checkpoint_every = 30)" in capsys.readouterr().out
+    assert main(["show", "q_lambda_bag_shake", "--set", "learner.alpha=[0.1,0.2]"]) == 0
+    assert "= [0.1, 0.2] (grid axis)" in capsys.readouterr().out  # an axis shows its values, not its first
 
 
 def test_unknown_experiment_suggests_the_closest(capsys):
