@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -226,7 +227,7 @@ def test_show_refuses_a_checkpoint_length_run_would_refuse_and_names_the_one_it_
     assert main(["show", "q_lambda_bag_shake", "--set", "experiment.checkpoint_every=30"]) == 0
     assert "runs in progress saved every 25 episodes (experiment.checkpoint_every = 30)" in capsys.readouterr().out
     assert main(["show", "q_lambda_bag_shake", "--set", "learner.alpha=[0.1,0.2]"]) == 0
-    assert "= [0.1, 0.2] (grid axis)" in capsys.readouterr().out  # an axis shows its values, not its first
+    assert re.search(r"alpha +?= \[0\.1, 0\.2\] +\(grid axis\)", capsys.readouterr().out)  # not its first value
 
 
 def test_unknown_experiment_suggests_the_closest(capsys):
