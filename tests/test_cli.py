@@ -276,12 +276,14 @@ BAD_REPORTING.append(('[[compare]]\nlabel = "x"\na = { "learner.alpah" = 0.1 }\n
                       "compare 'x', a: 'learner.alpah' is not a grid column or setting (did you mean 'learner.alpha'?)"))
 BAD_REPORTING.append(('[[figure]]\nname = "pol"\nkind = "policy"\nreplicate = 16\n',
                       "figure 'pol': replicate = 16 is out of range: the experiment runs 16 replicate(s) a cell"))
+BAD_REPORTING.append(('[[compare]]\nlabel = "x"\na = { "learner.alpha" = [0.1, 0.2] }\nb = { "learner.alpha" = 0.1 }\n'
+                      'metrics = ["reward"]\n', "compare 'x', a: learner.alpha = [0.1, 0.2] is a list; a selection names one"))
 
 
 @pytest.mark.parametrize("extra,expected", BAD_REPORTING,
                          ids=["ratio", "compare-metrics", "compare-paper", "policy", "trajectory", "heatmap",
                               "replicate-word", "median-without-metric", "median-unknown-metric",
-                              "paper-where-typo", "compare-typo", "replicate-out-of-range"])
+                              "paper-where-typo", "compare-typo", "replicate-out-of-range", "compare-list"])
 def test_bad_reporting_is_caught_before_running(extra, expected, tmp_path, capsys):
     f = tmp_path / "bad.toml"
     f.write_text('[env]\nname = "bag_shake"\n[learner]\nname = "q_lambda"\n[trial]\nname = "episodic"\n' + extra)

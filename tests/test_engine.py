@@ -126,7 +126,8 @@ def test_resume_refuses_a_folder_made_with_other_run_keys(tmp_path):
 
     raw = tiny(learner__alpha=[0.05, 0.1], trial__episodes=1)
     run(tmp_path, "keys", raw)
-    with pytest.raises(ResultsError, match="different experiment or different settings"):
+    with pytest.raises(ResultsError, match=r"cannot reuse: its cells drew other random numbers \(experiment.pair_over "
+                                           r"\[\] there, \['learner'\] here\)"):
         run(tmp_path, "keys", tiny(learner__alpha=[0.05, 0.1], trial__episodes=1, experiment__pair_over=["learner"]))
     run(tmp_path, "keys", raw)  # the same experiment again resumes (nothing left to do)
 
@@ -181,7 +182,7 @@ def test_incompatible_results_folder_is_refused(tmp_path):
 
     out = tmp_path / "res"
     run_experiment(load_spec(tiny()), RunOptions(out=out, progress=False))
-    with pytest.raises(ResultsError, match="different"):
+    with pytest.raises(ResultsError, match="cannot reuse: it has no cell in common with this run"):
         run_experiment(load_spec(tiny(learner__alpha=0.3)), RunOptions(out=out, progress=False))
     run_experiment(load_spec(tiny(learner__alpha=0.3)), RunOptions(out=out, progress=False, fresh=True))
 
@@ -535,5 +536,5 @@ def test_a_sweep_given_more_values_reuses_the_folders_runs(tmp_path):
                             RunOptions(out=out, progress=False))
     assert result.skipped_runs == 2 and not result.timings
     assert len(Context.load(out).runs()["cell"].unique()) == 1
-    with pytest.raises(ResultsError, match="different experiment or different settings"):
+    with pytest.raises(ResultsError, match=r"cannot reuse: it was made with seed 3, this run has seed 4 \(--seed\)"):
         run(tmp_path, "sweep", tiny(learner__alpha=[0.1], experiment__replicates=2, experiment__seed=4))

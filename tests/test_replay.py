@@ -112,5 +112,5 @@ def test_a_results_folder_knows_its_trace(tmp_path):
 
     assert json.loads((out / "spec.json").read_text())["files"][0][:2] == ["advisor.trace", trace]
     write(tmp_path, ["1,4,3,2,1,0,4,x"])
-    with pytest.raises(ResultsError, match="different experiment or different settings"):
+    with pytest.raises(ResultsError, match="cannot reuse: the files its programs read .* are not this run's"):
         run_experiment(load_spec(raw), RunOptions(out=out, progress=False))

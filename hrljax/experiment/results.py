@@ -156,6 +156,21 @@ def extension(old: dict[str, Any], grid: Grid) -> tuple[int, int, int] | None:
     return len(shared), len(grid.cells) - len(shared), len(old_keys) - len(shared)
 
 
+def why_not_reusable(old: dict[str, Any], grid: Grid) -> str:
+    """In words, why :func:`extension` refuses a folder whose spec.json record is ``old``."""
+    if old.get("seed") != grid.spec.seed:
+        return f"it was made with seed {old.get('seed')}, this run has seed {grid.spec.seed} (--seed)"
+    if [list(f) for f in old.get("files", [])] != [list(f) for f in input_files(grid)]:
+        return "the files its programs read (a replayed trace, say) are not this run's"
+    if old.get("base") != grid_base(grid):
+        return "another hrljax version made it"
+    old_keys = {c["cell_id"]: c["key_id"] for c in old.get("cells", [])}
+    if not any(c.cell_id in old_keys for c in grid.cells):
+        return "it has no cell in common with this run (another experiment, or other settings)"
+    return (f"its cells drew other random numbers (experiment.pair_over {old.get('pair_over', [])} there, "
+            f"{grid.spec.pair_over} here)")
+
+
 def input_files(grid: Grid) -> list[list[str]]:
     """[setting, path, sha256] of every file a program reads (path settings, e.g. a
     replayed human's trace): what the folder's runs were made from."""
@@ -236,10 +251,9 @@ class ResultStore:
                     self.extends = extension(old, grid)
                 if not fresh and self.extends is None:
                     raise ResultsError(
-                        f"{self.out} holds results of a different experiment or different settings "
-                        f"(made from {old.get('source', '?')} with overrides {old.get('overrides', [])}) that "
-                        "this run cannot reuse (no cell in common, or another seed, hrljax version, input file "
-                        "or pair_over); use another --out, or --fresh to replace them"
+                        f"{self.out} holds results this run cannot reuse: {why_not_reusable(old, grid)} (made from "
+                        f"{old.get('source', '?')} with overrides {old.get('overrides', [])}); use another --out, "
+                        "or --fresh to replace them"
                     )
             if fresh:
                 self.clear(old)

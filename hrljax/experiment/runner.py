@@ -568,6 +568,10 @@ def check_where_values(spec: ExperimentSpec, grid: Grid, where: dict[str, Any], 
     not define, or a value outside a grid axis that no ``--set`` changed. (An axis narrowed
     with ``--set`` may leave a claim no cell; the tables then leave it out, saying so.)"""
     for col, want in where.items():
+        if isinstance(want, list):
+            raise SpecError(f"{what}: {col} = {json.dumps(want, default=str)} is a list; a selection names one value "
+                            "per column (for several cells on one side of a [[compare]], select what they share "
+                            "and set pool = true)")
         for a in grid.axes:
             if a.column != col or a.path in spec.set_paths or f"{a.kind}.{a.key}" in spec.set_paths:
                 continue
