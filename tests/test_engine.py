@@ -201,8 +201,14 @@ def test_a_folder_read_for_fewer_replicates_shows_only_those(tmp_path):
     """A folder once run with 8 replicates and then with 4 keeps all 8 on disk; the summary,
     and ``Context.runs`` that the notebooks read, take the first 4: those of a 4-run folder."""
     out = tmp_path / "res"
+    import io
+
+    from rich.console import Console
+
     run_experiment(load_spec(tiny(experiment__replicates=8)), RunOptions(out=out, progress=False))
-    run_experiment(load_spec(tiny(experiment__replicates=4)), RunOptions(out=out, progress=False))
+    said = io.StringIO()
+    run_experiment(load_spec(tiny(experiment__replicates=4)), RunOptions(out=out), console=Console(file=said, width=400))
+    assert "holds 4 more runs of these cells (replicates 4 and up" in said.getvalue()  # not silently fewer
     assert pd.read_parquet(out / "runs.parquet")["replicate"].nunique() == 8
     cut = Context.load(out).runs()
     assert sorted(cut["replicate"].unique()) == [0, 1, 2, 3]

@@ -491,6 +491,12 @@ def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console
                  + (f"; {result.skipped_runs} already done in {out}" if result.skipped_runs else ""))
     for note in grid.notes:
         progress.log(f"  note: {note}")
+    ids = {c.cell_id for c in grid.cells}
+    beyond = sum(1 for cell_id, rep in done if cell_id in ids and rep >= grid.replicates)
+    if beyond:  # an earlier run with more --seeds: its extra runs stay, unread
+        progress.log(f"  note: {out} holds {beyond} more runs of these cells (replicates {grid.replicates} and up, "
+                     f"from a run with more --seeds); these tables read {grid.replicates} a cell, and those runs "
+                     "stay on disk for a run that asks for them")
     if store.extends is not None:
         shared, new, left = store.extends
         progress.log(f"  note: {out} was made with other cells; the {shared} this grid shares with it keep their runs, "
