@@ -208,7 +208,8 @@ def test_episode_bands_match_numpy_and_stay_within_the_runs():
             np.testing.assert_allclose(row["mean"], v.mean())
             np.testing.assert_allclose(row["lo"], max(v.mean() - half, v.min()))
             np.testing.assert_allclose(row["hi"], min(v.mean() + half, v.max()))
-            np.testing.assert_allclose(sd.loc[(c, e + 1), "lo"], v.mean() - v.std(ddof=1))
+            np.testing.assert_allclose(sd.loc[(c, e + 1), "lo"], max(v.mean() - v.std(ddof=1), v.min()))
+            np.testing.assert_allclose(sd.loc[(c, e + 1), "hi"], min(v.mean() + v.std(ddof=1), v.max()))
     # the bare normal band of this sample leaves the runs' range somewhere; the drawn one never
     assert clipped > 0 and (ci["lo"] >= 0).all()
 

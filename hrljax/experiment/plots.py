@@ -34,7 +34,8 @@ def episode_bands(runs: pd.DataFrame, metric: str, smoothing: float | None = Non
     """Per cell and episode: mean of ``metric`` over runs with a band: ``"ci"``, the 95 %
     normal confidence band of the mean, clipped to the smallest and largest run (a mean
     cannot lie outside them: with few, skewed runs the bare normal band of a loss or a
-    share went below 0); ``"sd"``, +-1 standard deviation over runs, not clipped.
+    share went below 0); ``"sd"``, +-1 standard deviation over runs, clipped the same way
+    (a reward of at most 10 drew a band up to 13).
 
     With ``smoothing`` (e.g. 0.8, the CQ paper's damping factor), each run's series is
     exponentially smoothed first: ``s_t = smoothing * s_{t-1} + (1 - smoothing) * x_t``.
@@ -53,12 +54,9 @@ def episode_bands(runs: pd.DataFrame, metric: str, smoothing: float | None = Non
     g = df.groupby(["cell", "episode"])[metric]
     out = g.agg(["mean", "std", "count", "min", "max"]).reset_index()
     sd = out["std"].fillna(0)
-    if band == "sd":
-        out["lo"], out["hi"] = out["mean"] - sd, out["mean"] + sd
-    else:
-        half = 1.96 * sd / np.sqrt(out["count"].clip(lower=1))
-        out["lo"] = np.maximum(out["mean"] - half, out["min"])
-        out["hi"] = np.minimum(out["mean"] + half, out["max"])
+    half = sd if band == "sd" else 1.96 * sd / np.sqrt(out["count"].clip(lower=1))
+    out["lo"] = np.maximum(out["mean"] - half, out["min"])
+    out["hi"] = np.minimum(out["mean"] + half, out["max"])
     return out.drop(columns=["min", "max"])
 
 
@@ -85,8 +83,8 @@ def runs_per_cell(ctx) -> str:
     return f"{n} run{'s' if n != 1 else ''} per cell"
 
 
-def cell_label(cell) -> str:
-    return ", ".join(f"{k}={v}" for k, v in cell["label"].items() if v is not None) or "ours"
+def cell_label(cell, omit=()) -> str:
+    return ", ".join(f"{k}={v}" for k, v in cell["label"].items() if v is not None and k not in omit) or "ours"
 
 
 def mark_row_spans(ax, ctx) -> None:
@@ -100,14 +98,15 @@ def mark_row_spans(ax, ctx) -> None:
     ax.set_xlim(xlim)
 
 
-def draw_bands(ax, bands: pd.DataFrame, cells, colour: dict[int, str]) -> None:
+def draw_bands(ax, bands: pd.DataFrame, cells, colour: dict[int, str], omit=()) -> None:
     """One line per cell with its band (from :func:`episode_bands`), on whole-numbered x
-    ticks (episodes, laps and blocks have no halves)."""
+    ticks (episodes, laps and blocks have no halves); the labels leave out the columns in
+    ``omit`` (those every drawn cell shares, which the title gives)."""
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     for c in cells:
         b = bands[bands["cell"] == c["index"]]
         if b["mean"].notna().any():
-            ax.plot(b["episode"], b["mean"], color=colour[c["index"]], lw=1.5, label=cell_label(c))
+            ax.plot(b["episode"], b["mean"], color=colour[c["index"]], lw=1.5, label=cell_label(c, omit))
             ax.fill_between(b["episode"], b["lo"], b["hi"], color=colour[c["index"]], alpha=0.2, lw=0)
 
 
@@ -245,22 +244,27 @@ def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
                 ax2.bar(share.index, share.values, width=1.0, color=colour[c["index"]], alpha=0.15, lw=0)
         ax2.set_ylim(0, 1)
         ax2.set_ylabel(f"share of runs with {fig_spec.shade} (bars)", fontsize=8)
-    draw_bands(ax, bands, cells, colour)
+    fixed = {k: v for k, v in (fig_spec.where or {}).items()}  # the selection: in the title, not in every label
+    draw_bands(ax, bands, cells, colour, omit=fixed)
     draw_claims(ax, ctx, fig_spec.metric, colour, n_ep, cells)
     band = "+-1 s.d. over runs" if fig_spec.band == "sd" else "95 % band of the mean"
     smooth = f", exponentially smoothed ({fig_spec.smoothing:g})" if fig_spec.smoothing is not None else ""
-    ax.set_title((fig_spec.title or fig_spec.metric) + f"\nmean and {band}{smooth}, {runs_per_cell(ctx)}"
-                 + settings_line(ctx, fig, 9, lines=2), fontsize=9)
+    chosen = "; " + ", ".join(f"{k}={v}" for k, v in fixed.items()) if fixed else ""
+    ax.set_title((fig_spec.title or fig_spec.metric) + f"\nmean and {band} (within the runs' range){smooth}, "
+                 f"{runs_per_cell(ctx)}{chosen}" + settings_line(ctx, fig, 9, lines=2), fontsize=9)
     ax.set_xlabel(fig_spec.xlabel or ctx.row_label())
     mark_row_spans(ax, ctx)
     ax.set_ylabel(fig_spec.ylabel or fig_spec.metric)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="best")
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:  # below the axes: "best" still covered curves
+        ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.2), frameon=False,
+                  ncol=legend_columns(fig, labels))
     ax.set_zorder(1)
     ax.patch.set_visible(False)
     fig.tight_layout()
     fit_labels(fig)
-    fig.savefig(ctx.out / fig_spec.file, dpi=120)
+    fig.savefig(ctx.out / fig_spec.file, dpi=120, bbox_inches="tight")
 
 
 def check_heatmap_axes(cell_settings: list[dict], fig_spec) -> None:
