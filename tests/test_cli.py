@@ -141,7 +141,9 @@ def test_a_run_stopped_midway_leaves_no_tables_of_an_earlier_state(tmp_path, mon
     monkeypatch.undo()
     assert main(["table", str(out)]) == 0
     assert "| 2 |" in (out / "summary.md").read_text()  # 2 of the 3 runs: the first and the one saved
+    assert "**Incomplete: 2 of 3 runs are saved**" in (out / "summary.md").read_text()
     assert main(["run", str(f), "--quiet", "--out", str(out), "--seeds", "3"]) == 0  # resumed: no session lost
+    assert "Incomplete" not in (out / "summary.md").read_text()
     meta = json.loads((out / "meta.json").read_text())
     assert meta["skipped_runs"] == 2 and ["finished" in m for m in meta["earlier"]] == [True, False]
 

@@ -544,6 +544,14 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                  f"Means over runs with 95 % CIs (percentile bootstrap; exact binomial for a share of runs, a 0-or-1 "
                  f"metric such as success or OPCR over one row; normal-theory for cells of more than {stats.BOOTSTRAP_MAX_N:,} runs); 'last {last}' is the mean over each run's "
                  f"last {ctx.row_label(last)}; episodes-to-threshold columns are median [IQR] (share of runs reaching it).")
+    if len(cells) and "runs" in cells:
+        flagged = int(cells["flagged"].sum()) if "flagged" in cells else 0  # non-finite runs are done too
+        done, wanted = int(cells["runs"].sum()) + flagged, len(ctx.cells) * int(rec["replicates"])
+        if done < wanted:  # a folder still running or stopped: its tables are of what is saved
+            empty = int((cells["runs"] == 0).sum())
+            parts += ["", f"**Incomplete: {done} of {wanted} runs are saved**"
+                      + (f" ({empty} cell{'s' if empty != 1 else ''} with none yet)" if empty else "")
+                      + "; rerun the experiment's command to compute the rest."]
     if rec.get("overrides"):  # what no column shows: a backend, an episode count set for the whole grid
         parts += ["", "Settings changed from the experiment file (--set): "
                   + ", ".join(f"`{o}`" for o in rec["overrides"]) + "."]
