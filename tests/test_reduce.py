@@ -347,3 +347,24 @@ def test_rows_of_one_value_stay_out_of_holm_and_an_empty_side_gives_no_row():
     assert any("compare.b" in u and "gone" in u for u in ctx.unmatched)
     text = markdown(ctx, pd.DataFrame(), pd.DataFrame(), table)
     assert "Holm p (of 1)" in text and "- (one value)" in text
+
+
+def test_a_threshold_comparison_counts_the_runs_that_never_reached_it():
+    """From a user walkthrough: 'eval80 301 vs 99.8' where every run of a never reached the
+    threshold (301 is one past the end): the row now says so ('never 6 / 0')."""
+    from pathlib import Path
+
+    from hrljax.experiment.reduce import Context, compare_table, markdown
+    from hrljax.experiment.spec import Compare, TableSpec, Threshold
+
+    cells = [{"index": i, "label": {"c": n}, "settings": {}, "key_id": i} for i, n in enumerate("xy")]
+    record = {"name": "t", "cells": cells, "columns": ["c"], "replicates": 6, "seed": 0, "groups": [],
+              "metrics": [{"name": "r", "better": 1, "indicator": False}]}
+    prs = pd.DataFrame({"cell": np.repeat([0, 1], 6), "replicate": np.tile(np.arange(6), 2),
+                        "t": np.r_[np.full(6, np.inf), np.arange(1.0, 7.0)], "nonfinite": False,
+                        "n_episodes": 300, "c": np.repeat(list("xy"), 6)})
+    ctx = Context(Path("."), record, TableSpec(None, 1, [Threshold("t", "r", "above", 0.0)], []), [],
+                  [Compare({"c": "x"}, {"c": "y"}, ["t"], "all", label="x vs y")], [])
+    row = compare_table(ctx, prs).iloc[0]
+    assert (row["never_a"], row["never_b"], row["mean_a"]) == (6, 0, 301.0)
+    assert "6 / 6; never 6 / 0" in markdown(ctx, pd.DataFrame(), pd.DataFrame(), compare_table(ctx, prs))

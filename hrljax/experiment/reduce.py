@@ -387,6 +387,7 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                 col = stat_column(ctx, stat, comp.window)
                 a = prs.loc[prs["cell"].isin(ia) & ~prs["nonfinite"], col] if col in prs else []
                 b = prs.loc[prs["cell"].isin(ib) & ~prs["nonfinite"], col] if col in prs else []
+                never = (int(np.isinf(np.asarray(a, float)).sum()), int(np.isinf(np.asarray(b, float)).sum()))
                 if col == stat and len(a) and len(b):
                     # episodes to a threshold: a run that never reaches it is censored at
                     # one episode past the end of its own cell, so the tests count it as the
@@ -415,6 +416,7 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                     "paired_n": pt.n, "paired_t_p": pt.t_p, "wilcoxon_p": pt.wilcoxon_p,
                     "paper_a": pp.get("a", np.nan), "paper_b": pp.get("b", np.nan),
                     "paper_improvement_pct": paper_imp, "paper_p": pp.get("p", np.nan),
+                    "never_a": never[0], "never_b": never[1],  # runs that never reached a threshold
                     # every run of both sides one value (both always succeed): nothing to test
                     "constant": bool(len(fa) and len(fb) and np.ptp(np.concatenate([fa, fb])) == 0),
                 })
@@ -619,7 +621,8 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                          fmt(c["welch_p"]), fmt(c["mwu_p"]),
                          "-" if not c["paired_n"] else f"{fmt(c['paired_t_p'])} / {fmt(c['wilcoxon_p'])}",
                          "- (one value)" if c.get("constant") else f"{fmt(c['holm_p'])} ({c['test']})", fmt(c["paper_p"]), f"{c['n_a']} / {c['n_b']}" + (
-                             f" ({int(c['paired_n'])} draws)" if c["paired_n"] and c["paired_n"] < c["n_a"] else "")])
+                             f" ({int(c['paired_n'])} draws)" if c["paired_n"] and c["paired_n"] < c["n_a"] else "")
+                         + (f"; never {c['never_a']} / {c['never_b']}" if c.get("never_a") or c.get("never_b") else "")])
         n_holm = int(compares["holm_p"].notna().sum())
         holm = f"Holm p (of {n_holm})" if n_holm else "Holm p"
         parts.append(_md_table(["comparison", "metric", "ours a vs b (means)", "paper a vs b", "ours improvement",
@@ -627,7 +630,8 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                                 holm, "paper p", "runs"], rows))
         parts += ["", "Ours are means over runs, also for episodes to a threshold, where a run that never "
                   "reaches it counts as one episode past the end (the convergence table gives medians "
-                  "there). Improvement is signed so that positive means a is better than b (e.g. lower time, "
+                  "there; 'never a / b' in the runs column counts them: where they are many, the mean, the "
+                  "improvement and the tests say more about that placeholder than about speed). Improvement is signed so that positive means a is better than b (e.g. lower time, "
                   "higher reward, fewer episodes to a threshold); for a metric with no better direction "
                   "(e.g. the share of advised episodes) it is the plain change of a against b. Tests are two-sided, on per-run values "
                   "over many simulated runs (the never-reaching runs counted as above); the papers test far fewer samples (episodes of one robot run, or a few "
