@@ -137,7 +137,18 @@ def test_teacher_view_is_the_reference_shortest_path(recipe):
         np.testing.assert_array_equal(np.asarray(views.advantage[i]), ref.advantages(s, dist), err_msg=str(s))
         np.testing.assert_array_equal(np.asarray(views.disaster[i])[ref.available(s)],
                                       np.asarray(ref.disasters(s))[ref.available(s)], err_msg=str(s))
-    assert not np.asarray(views.unsure).any()
+    assert not np.asarray(views.unsure).any() and not Kitchen.teacher_can_be_unsure  # what the note below rests on
+
+
+def test_an_unsure_input_setting_on_the_kitchen_is_named_as_changing_nothing():
+    """From a user walkthrough: an unsure_input axis on the kitchen gave pairs of identical
+    cells with no word; its human is never unsure (the test above), so the grid says so."""
+    from hrljax.experiment.grid import resolve
+    from hrljax.experiment.spec import load_spec
+
+    swept = resolve(load_spec("mint_kitchen_advice", overrides=['advisor.unsure_input=["skip","random"]']))
+    assert any("advisor.unsure_input matters only where the human can be unsure" in n for n in swept.notes)
+    assert not any("unsure_input" in n for n in resolve(load_spec("mint_kitchen_advice")).notes)
 
 
 def test_subgoal_flags_name_the_recipe_ingredients_in_the_bowl():

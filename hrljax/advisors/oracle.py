@@ -121,6 +121,19 @@ class Oracle(Advisor):
     schema = oracle_schema()
     summary = "simulated human over MINT-RL's channels, with B-Pref irrationalities"
 
+    @classmethod
+    def cell_notes(cls, settings):
+        """unsure_input changed for an environment whose human is never unsure: no effect."""
+        from hrljax.core.registry import lookup
+
+        env = settings.get("env.name")
+        if env and not lookup("env", env).teacher_can_be_unsure and (
+                settings.get("advisor.unsure_input", cls.schema["unsure_input"].default)
+                != cls.schema["unsure_input"].default):
+            return [f"advisor.unsure_input matters only where the human can be unsure, and env {env}'s never is "
+                    "(it knows the task): the cells that change it run as if it were left as it is"]
+        return []
+
     def advise(self, key, astate, context, ap):
         """The contract's entry: a :class:`BeforeAction` gets an :class:`Advice`, an
         :class:`AfterAction` a :class:`Response`."""

@@ -148,6 +148,9 @@ class Env(Component, abc.ABC):
     # None, or the most runs one compiled program may carry (an env whose physics keeps one
     # pool for the whole batch, as MuJoCo Warp's contacts); the engine cuts its chunks to it
     max_runs_per_program: int | None = None
+    # False where the simulated human's view (TeacherView.unsure) is never unsure (the kitchen's
+    # human knows the recipe), so an advisor's setting for unsure moments changes nothing
+    teacher_can_be_unsure: ClassVar[bool] = True
 
     @property
     @abc.abstractmethod

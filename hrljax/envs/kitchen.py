@@ -195,6 +195,7 @@ class Kitchen(Env):
     summary = "add the recipe's ingredients to a bowl (MINT-RL Sec. 4.1): 648 states, 7 actions"
     metrics = (MetricSpec("success", "last", "the bowl holds exactly the recipe", "", +1, indicator=True),)
     eval_rollouts = 20  # Sec. 4.1.1: the policy after each episode averaged over 20 runs
+    teacher_can_be_unsure = False  # its human knows the recipe: teacher_view's unsure is always False
 
     @classmethod
     def resolve_static(cls, static, dynamic_values):
