@@ -244,7 +244,7 @@ def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
                 ax2.bar(share.index, share.values, width=1.0, color=colour[c["index"]], alpha=0.15, lw=0)
         ax2.set_ylim(0, 1)
         ax2.set_ylabel(f"share of runs with {fig_spec.shade} (bars)", fontsize=8)
-    fixed = {k: v for k, v in (fig_spec.where or {}).items()}  # the selection: in the title, not in every label
+    fixed = dict(fig_spec.where or {})  # the selection: in the title, not in every label
     draw_bands(ax, bands, cells, colour, omit=fixed)
     draw_claims(ax, ctx, fig_spec.metric, colour, n_ep, cells)
     band = "+-1 s.d. over runs" if fig_spec.band == "sd" else "95 % band of the mean"
