@@ -263,7 +263,8 @@ def test_a_run_cut_into_segments_is_the_whole_run():
                                       np.asarray(whole[k]), err_msg=k)
     assert np.asarray(whole["precision"])[:, -1].max() > 0  # the tests ran
     for bad in (1, 0):  # less than a block
-        with pytest.raises(SpecError, match=f"experiment.checkpoint_every = {bad} is not allowed"):
+        with pytest.raises(SpecError, match=rf"checkpoint_every \(--checkpoint-every\) = {bad} is not allowed: .*"
+                                            "the nearest allowed: 2$"):
             trial.segments(env, learner, None, bad)
 
 
