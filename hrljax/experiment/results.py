@@ -142,22 +142,11 @@ def grid_base(grid: Grid) -> str:
     return hashlib.sha256(body.encode()).hexdigest()
 
 
-def extension(old: dict[str, Any], grid: Grid) -> tuple[int, int, int] | None:
+def extension(old: dict[str, Any], grid: Grid) -> tuple[int, int, int] | str:
     """Where ``grid`` may reuse the runs of a folder whose spec.json record is ``old``:
-    ``(shared cells, new cells, cells of the folder not in grid)``; None where it may not
-    (another seed, version or input file, no cell in common, or a shared cell whose run
-    keys differ: another ``pair_over``)."""
-    if old.get("base") != grid_base(grid):
-        return None
-    old_keys = {c["cell_id"]: c["key_id"] for c in old.get("cells", [])}
-    shared = [c for c in grid.cells if c.cell_id in old_keys]
-    if not shared or any(old_keys[c.cell_id] != c.key_id for c in shared):
-        return None
-    return len(shared), len(grid.cells) - len(shared), len(old_keys) - len(shared)
-
-
-def why_not_reusable(old: dict[str, Any], grid: Grid) -> str:
-    """In words, why :func:`extension` refuses a folder whose spec.json record is ``old``."""
+    ``(shared cells, new cells, cells of the folder not in grid)``; else, in words, why it
+    may not (another seed, input file or version, no cell in common, or a shared cell whose
+    run keys differ: another ``pair_over``)."""
     if old.get("seed") != grid.spec.seed:
         return f"it was made with seed {old.get('seed')}, this run has seed {grid.spec.seed} (--seed)"
     if [list(f) for f in old.get("files", [])] != [list(f) for f in input_files(grid)]:
@@ -165,10 +154,13 @@ def why_not_reusable(old: dict[str, Any], grid: Grid) -> str:
     if old.get("base") != grid_base(grid):
         return "another hrljax version made it"
     old_keys = {c["cell_id"]: c["key_id"] for c in old.get("cells", [])}
-    if not any(c.cell_id in old_keys for c in grid.cells):
+    shared = [c for c in grid.cells if c.cell_id in old_keys]
+    if not shared:
         return "it has no cell in common with this run (another experiment, or other settings)"
-    return (f"its cells drew other random numbers (experiment.pair_over {old.get('pair_over', [])} there, "
-            f"{grid.spec.pair_over} here)")
+    if any(old_keys[c.cell_id] != c.key_id for c in shared):
+        return (f"its cells drew other random numbers (experiment.pair_over {old.get('pair_over', [])} there, "
+                f"{grid.spec.pair_over} here)")
+    return len(shared), len(grid.cells) - len(shared), len(old_keys) - len(shared)
 
 
 def input_files(grid: Grid) -> list[list[str]]:
@@ -240,6 +232,7 @@ class ResultStore:
         identity = grid_identity(grid)
         spec_path = self.out / SPEC
         self.extends: tuple[int, int, int] | None = None  # (shared, new, left) cells, where the grid changed
+        # (extension() gives that, or why the folder cannot be reused)
         self._old_record: dict = {}  # the folder's spec.json before this run (which figures it wrote)
         if spec_path.exists():
             old = self._old_record = json.loads(spec_path.read_text())
@@ -247,14 +240,14 @@ class ResultStore:
                 kept = [*(self.out / DONE).glob("part-*.parquet"), *(self.out / PARTIAL).glob("*")]
                 if not fresh and not kept:
                     fresh = True  # a run stopped before it saved anything (a bad --max-memory): nothing to lose
-                if not fresh:
-                    self.extends = extension(old, grid)
-                if not fresh and self.extends is None:
+                reuse = None if fresh else extension(old, grid)
+                if isinstance(reuse, str):
                     raise ResultsError(
-                        f"{self.out} holds results this run cannot reuse: {why_not_reusable(old, grid)} (made from "
+                        f"{self.out} holds results this run cannot reuse: {reuse} (made from "
                         f"{old.get('source', '?')} with overrides {old.get('overrides', [])}); use another --out, "
                         "or --fresh to replace them"
                     )
+                self.extends = reuse
             if fresh:
                 self.clear(old)
         elif fresh:
@@ -265,7 +258,8 @@ class ResultStore:
             raise ResultsError(f"--out {self.out}: cannot make the folder ({exc.strerror})") from None
         self.runs_dir.mkdir(exist_ok=True)
         self.done_dir.mkdir(exist_ok=True)
-        atomic_write_text(spec_path, json.dumps(spec_record(grid), indent=1, default=repr))
+        self._record = spec_record(grid)
+        atomic_write_text(spec_path, json.dumps(self._record, indent=1, default=repr))
         self._drop_orphans()
 
     def clear(self, old: dict) -> None:
@@ -281,7 +275,7 @@ class ResultStore:
         stopped before it writes new ones (killed, its terminal closed) would otherwise leave
         tables that read as this folder's and miss its newest runs. ``meta.json`` stays (it
         records the earlier sessions); ``hrljax table DIR`` writes the tables of what is saved."""
-        for name in (*TABLES, *figure_files(self._old_record), *figure_files(spec_record(self.grid))):
+        for name in (*TABLES, *figure_files(self._old_record), *figure_files(self._record)):
             (self.out / name).unlink(missing_ok=True)
 
     def _drop_orphans(self) -> None:
