@@ -321,32 +321,36 @@ def test_lifelong_rows_say_which_laps_are_unseen():
 
 
 def test_rows_of_one_value_stay_out_of_holm_and_an_empty_side_gives_no_row():
-    """From a user walkthrough: '10.0 vs 10.0' (every run of both cells the same value) was a
-    Welch p of 1 counted in Holm's family, raising the other rows' adjusted p; a pooled side
+    """From a user walkthrough: '10.0 vs 10.0' (every run of both cells the same value), and
+    paired cells equal run for run, were p values of 1 counted in Holm's family, raising the
+    other rows' adjusted p; a pooled side
     that --set narrowed to no cell printed a row of '-' while 'Left out' named it."""
     from pathlib import Path
 
     from hrljax.experiment.reduce import Context, compare_table, markdown
     from hrljax.experiment.spec import Compare, TableSpec
 
-    cells = [{"index": i, "label": {"c": name}, "settings": {}, "key_id": i} for i, name in enumerate("xyz")]
+    cells = [{"index": i, "label": {"c": name}, "settings": {}, "key_id": i % 3} for i, name in enumerate("xyzw")]
     record = {"name": "t", "cells": cells, "columns": ["c"], "replicates": 6, "seed": 0, "groups": [],
               "metrics": [{"name": "r", "better": 1, "indicator": False}, {"name": "s", "better": 1, "indicator": False}]}
     rng = np.random.default_rng(0)
-    prs = pd.DataFrame({"cell": np.repeat([0, 1, 2], 6), "replicate": np.tile(np.arange(6), 3),
-                        "r:all": np.r_[rng.normal(1, 1, 6), rng.normal(0, 1, 6), rng.normal(0, 1, 6)],
-                        "s:all": 10.0, "nonfinite": False, "n_episodes": 5, "c": np.repeat(list("xyz"), 6)})
+    x = rng.normal(1, 1, 6)  # w shares x's run keys and, run for run, its values (an advisor never asked)
+    prs = pd.DataFrame({"cell": np.repeat([0, 1, 2, 3], 6), "replicate": np.tile(np.arange(6), 4),
+                        "r:all": np.r_[x, rng.normal(0, 1, 6), rng.normal(0, 1, 6), x],
+                        "s:all": 10.0, "nonfinite": False, "n_episodes": 5, "c": np.repeat(list("xyzw"), 6)})
     compares = [Compare({"c": "x"}, {"c": "y"}, ["r", "s"], "all", label="x vs y"),
-                Compare({"c": "x"}, {"c": "gone"}, ["r"], "all", label="x vs gone", pool=True)]
+                Compare({"c": "x"}, {"c": "gone"}, ["r"], "all", label="x vs gone", pool=True),
+                Compare({"c": "x"}, {"c": "w"}, ["r"], "all", label="x vs w")]
     ctx = Context(Path("."), record, TableSpec(None, 1, [], []), [], compares, [])
     table = compare_table(ctx, prs)
-    assert table["label"].tolist() == ["x vs y", "x vs y"]  # no row for the side with no cell
-    varying, constant = table.iloc[0], table.iloc[1]
+    assert table["label"].tolist() == ["x vs y", "x vs y", "x vs w"]  # no row for the side with no cell
+    varying, constant, same_runs = table.iloc[0], table.iloc[1], table.iloc[2]
     assert constant["constant"] and np.isnan(constant["holm_p"])
+    assert same_runs["paired_n"] == 6 and same_runs["constant"] and np.isnan(same_runs["holm_p"])
     assert varying["holm_p"] == varying["welch_p"]  # a family of one: Holm leaves it as it is
     assert any("compare.b" in u and "gone" in u for u in ctx.unmatched)
     text = markdown(ctx, pd.DataFrame(), pd.DataFrame(), table)
-    assert "Holm p (of 1)" in text and "- (one value)" in text
+    assert "Holm p (of 1)" in text and "- (nothing to test)" in text
 
 
 def test_a_threshold_comparison_counts_the_runs_that_never_reached_it():

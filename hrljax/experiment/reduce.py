@@ -399,8 +399,8 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                 ts = dataclasses.replace(stats.two_sample(_per_draw(ctx, prs, ia, a), _per_draw(ctx, prs, ib, b)),
                                          mean_a=float(fa.mean()) if len(fa) else np.nan,
                                          mean_b=float(fb.mean()) if len(fb) else np.nan, n_a=len(fa), n_b=len(fb))
-                pt = stats.paired(*_by_replicate(ctx, prs, cell_pairs, col, censor=col == stat)) if (
-                    matched and col in prs) else stats.Paired(0, np.nan, np.nan, np.nan, np.nan)
+                by_rep = _by_replicate(ctx, prs, cell_pairs, col, censor=col == stat) if matched and col in prs else None
+                pt = stats.paired(*by_rep) if by_rep else stats.Paired(0, np.nan, np.nan, np.nan, np.nan)
                 better = ctx.better(stat)
                 improvement = (better or 1) * (ts.mean_a - ts.mean_b) / abs(ts.mean_b) * 100 if ts.mean_b else np.nan
                 pp = comp.paper.get(stat, {})
@@ -417,8 +417,10 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                     "paper_a": pp.get("a", np.nan), "paper_b": pp.get("b", np.nan),
                     "paper_improvement_pct": paper_imp, "paper_p": pp.get("p", np.nan),
                     "never_a": never[0], "never_b": never[1],  # runs that never reached a threshold
-                    # every run of both sides one value (both always succeed): nothing to test
-                    "constant": bool(len(fa) and len(fb) and np.ptp(np.concatenate([fa, fb])) == 0),
+                    # every run of both sides one value (both always succeed), or run r of a equal to run r
+                    # of b for every r (the advisor was never asked): no difference to test
+                    "constant": bool(len(fa) and len(fb) and np.ptp(np.concatenate([fa, fb])) == 0)
+                    or bool(by_rep and len(by_rep[0]) and np.array_equal(*by_rep)),
                 })
     table = pd.DataFrame(rows)
     if len(table):
@@ -620,7 +622,7 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                          _pct(c["improvement_pct"]), _pct(c["paper_improvement_pct"]),
                          fmt(c["welch_p"]), fmt(c["mwu_p"]),
                          "-" if not c["paired_n"] else f"{fmt(c['paired_t_p'])} / {fmt(c['wilcoxon_p'])}",
-                         "- (one value)" if c.get("constant") else f"{fmt(c['holm_p'])} ({c['test']})", fmt(c["paper_p"]), f"{c['n_a']} / {c['n_b']}" + (
+                         "- (nothing to test)" if c.get("constant") else f"{fmt(c['holm_p'])} ({c['test']})", fmt(c["paper_p"]), f"{c['n_a']} / {c['n_b']}" + (
                              f" ({int(c['paired_n'])} draws)" if c["paired_n"] and c["paired_n"] < c["n_a"] else "")
                          + (f"; never {c['never_a']} / {c['never_b']}" if c.get("never_a") or c.get("never_b") else "")])
         n_holm = int(compares["holm_p"].notna().sum())
@@ -647,7 +649,8 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                   "'Holm p' adjusts the sharper test of each row (named beside it) for all the rows of this "
                   "table together (Holm's step-down method), so that rejecting every row with Holm p below "
                   "0.05 keeps the chance of any false rejection in the table under 5 %; a row whose runs all "
-                  "have one value on both sides ('one value': both always succeed, say) tests nothing and is "
+                  "have one value on both sides (both always succeed, say), or whose paired runs are equal one "
+                  "for one, tests nothing ('nothing to test') and is "
                   "left out of that family."]
     if ctx.unmatched:
         parts += ["", "## Left out", "",
