@@ -323,8 +323,8 @@ def test_lifelong_rows_say_which_laps_are_unseen():
 def test_rows_of_one_value_stay_out_of_holm_and_an_empty_side_gives_no_row():
     """From a user walkthrough: '10.0 vs 10.0' (every run of both cells the same value), and
     paired cells equal run for run, were p values of 1 counted in Holm's family, raising the
-    other rows' adjusted p; a pooled side
-    that --set narrowed to no cell printed a row of '-' while 'Left out' named it."""
+    other rows' adjusted p; a pooled side that --set narrowed to no cell printed a row of '-'
+    while 'Left out' named it."""
     from pathlib import Path
 
     from hrljax.experiment.reduce import Context, compare_table, markdown
