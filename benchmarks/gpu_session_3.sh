@@ -90,7 +90,7 @@ case "$phase" in
    run $((585 - SECONDS)) python3 -m hrljax.cli run itbf_human_kinds --quiet --out gpu_results/itbf_human_kinds ;;
 8) run 585 python3 -m hrljax.cli run dqn_table_exploration --checkpoint-every 5000 --out gpu_results/dqn_table_exploration ;;
 9) run 585 python3 -m hrljax.cli run dqn_table_images --checkpoint-every 5000 --out gpu_results/dqn_table_images ;;
-13) run 585 python3 -m hrljax.cli run dqn_table_images --checkpoint-every 5000 \
+13) run $((560 - SECONDS)) python3 -m hrljax.cli run dqn_table_images --checkpoint-every 5000 \
       --set 'env.image_size=["84x112","84x84"]' --out gpu_results/dqn_table_images_84 ;;
 6) run 130 python3 benchmarks/bench_mjx.py --runs 1,1000,2000,10000,32000 --repeats 1 --out "$OUT/bench_mjx.json"
    cp "$OUT/bench_mjx.json" /tmp/var/default.json
