@@ -501,6 +501,66 @@ def test_notebook_reads_name_what_exists_and_add_fixed_settings(tmp_path):
         ctx.with_settings(summary, ["learner.gama"])
 
 
+def test_python_callers_get_named_errors_and_order_free_statistics(tmp_path):
+    """What a notebook passes: overrides as a dict of Python values (the same grid as the
+    strings), options and selections of the wrong type (named, before compiling, instead of
+    a TypeError after it or an empty list), per-run statistics of a reordered or cut frame
+    (right, or refused; they came out wrong or as a numpy reshape error), and a folder whose
+    parts were deleted or damaged by hand (rerun recomputes; a damaged part is named)."""
+    from hrljax.core.errors import ResultsError
+    from hrljax.experiment.reduce import per_run_stats, write_summary
+    from hrljax.experiment.results import grid_identity
+
+    as_text = load_spec(tiny(), overrides=["learner.alpha=[0.05, 0.1]", "learner.gamma=0.8"])
+    as_dict = load_spec(tiny(), overrides={"learner.alpha": [0.05, 0.1], "learner.gamma": 0.8})
+    assert grid_identity(resolve(as_text)) == grid_identity(resolve(as_dict))
+    with pytest.raises(SpecError, match=r"overrides='learner.alpha=0.1' is one string; give a list"):
+        load_spec(tiny(), overrides="learner.alpha=0.1")
+    with pytest.raises(SpecError, match=r"learner.gamma = \(0.8, 0.9\) is a tuple; a grid axis is a list, e.g. \[0.8, 0.9\]"):
+        resolve(load_spec(tiny(learner__gamma=(0.8, 0.9))))
+    assert RunOptions(max_memory="8GB").max_memory == 8 * 10**9
+    for bad, match in (({"chunk_size": "4"}, "chunk_size = '4': must be a whole number"),
+                       ({"max_memory": "lots"}, "--max-memory 'lots': expected a size"),
+                       ({"max_memory": -1}, "max_memory = -1: must be a positive number"),
+                       ({"fresh": "yes"}, "fresh = 'yes': must be True or False")):
+        with pytest.raises(SpecError, match=match):
+            RunOptions(**bad)
+    with pytest.raises(SpecError, match="no experiment named 'q_lamda' .*did you mean 'q_lambda_bag_shake'"):
+        run_experiment("q_lamda", RunOptions(out=tmp_path / "x"))
+    with pytest.raises(SpecError, match="run_experiment: int is not an experiment"):
+        run_experiment(3, RunOptions(out=tmp_path / "x"))
+
+    out = tmp_path / "r"
+    result = run_experiment(as_dict, RunOptions(out=out, progress=False, chunk_size=4))
+    assert repr(result).startswith(f"RunResult(out='{out}', cells=2, runs=16, computed=16") and len(repr(result)) < 200
+    ctx = Context.load(out)
+    runs = ctx.runs()
+    ordered = per_run_stats(ctx, runs)
+    pd.testing.assert_frame_equal(per_run_stats(ctx, runs.sample(frac=1.0, random_state=0)), ordered)
+    some = per_run_stats(ctx, runs[runs["replicate"] % 2 == 0])
+    pd.testing.assert_frame_equal(some.reset_index(drop=True),
+                                  ordered[ordered["replicate"] % 2 == 0].reset_index(drop=True))
+    with pytest.raises(ResultsError, match="runs of cell 0 do not all have rows 1 to 6 .*replicate 0 has 5"):
+        per_run_stats(ctx, runs[runs["episode"] > 1])
+    with pytest.raises(SpecError, match=r"learner.alpha = \[0.05, 0.1\] is a list; a selection names one value"):
+        ctx.select({"learner.alpha": [0.05, 0.1]})
+    with pytest.raises(SpecError, match=r'learner.alpha = "0.05" is a str, but the cells\' learner.alpha is one of 0.05, 0.1'):
+        ctx.select({"learner.alpha": "0.05"})
+    assert [c["index"] for c in ctx.select({"learner.alpha": 0.1})] == [1]
+
+    parts = sorted((out / "runs.parquet").glob("part-*.parquet"))
+    assert len(parts) == 4
+    parts[0].unlink()  # its done part stays: these 4 runs are no longer done
+    assert "**Incomplete: 12 of 16 runs are saved**" in write_summary(out, write=False)
+    again = run_experiment(as_dict, RunOptions(out=out, progress=False, chunk_size=4))
+    assert (again.skipped_runs, sum(t.runs for t in again.timings)) == (12, 4)
+    pd.testing.assert_frame_equal(Context.load(out).runs(), runs)  # the same runs, computed again
+    damaged = sorted((out / "runs.parquet").glob("part-*.parquet"))[1]
+    damaged.write_bytes(damaged.read_bytes()[:100])
+    with pytest.raises(ResultsError, match=rf"{damaged.name} cannot be read .*delete it and rerun"):
+        Context.load(out).runs()
+
+
 def test_paper_rows_say_what_our_number_is_taken_over(tmp_path):
     """A claim's words name the paper's window ("over 50 episodes"); the row says ours: all 6
     episodes of these runs, the last 3 (table.last), or the last 2 when re-read with --last 2."""

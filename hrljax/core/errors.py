@@ -27,8 +27,16 @@ class ResultsError(HrljaxError):
 def did_you_mean(word: str, candidates: Iterable[str]) -> str:
     """`` (did you mean 'x'?)`` for the closest candidate, or an empty string. Case does not
     count as a difference ('RGB' is close to 'rgb'), so a word typed in other capitals is
-    matched however short it is."""
-    candidates = list(candidates)
+    matched however short it is. A word of four letters or more is also matched against
+    the start of each candidate, so that 'q_lamda' finds 'q_lambda_bag_shake', whose whole
+    name is too far from it."""
     by_lower = {c.lower(): c for c in candidates}
-    close = difflib.get_close_matches(word.lower(), list(by_lower), n=1, cutoff=0.6)
-    return f" (did you mean '{by_lower[close[0]]}'?)" if close else ""
+    w = word.lower()
+
+    def score(c: str) -> tuple[float, float]:
+        whole = difflib.SequenceMatcher(None, w, c).ratio()
+        start = difflib.SequenceMatcher(None, w, c[: len(w)]).ratio() if len(w) >= 4 else 0.0
+        return max(whole, start), whole
+
+    best = max(by_lower, key=score, default=None)
+    return f" (did you mean '{by_lower[best]}'?)" if best is not None and score(best)[0] >= 0.6 else ""

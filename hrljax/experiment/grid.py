@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import itertools
+import json
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -192,6 +193,9 @@ def resolve(spec: ExperimentSpec) -> Grid:
     checked = []
     for path, kind, comp, key, val in entries:
         targets = [comp] if comp else choices[kind]
+        if isinstance(val, (tuple, set)):
+            raise SpecError(f"{path} = {val!r} is a {type(val).__name__}; a grid axis is a list, e.g. "
+                            f"{json.dumps(list(val), default=str)}")
         is_axis = isinstance(val, list)
         values = _as_list(val)
         if is_axis and not values:

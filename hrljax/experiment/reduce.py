@@ -183,7 +183,28 @@ def select_cells(cells: list[dict[str, Any]], columns: list[str], where: dict[st
             return c["label"][col]
         return c["settings"].get(col, c["settings"].get(f"{col}.name"))
 
+    for col, want in where.items():
+        if isinstance(want, (list, tuple, set)):
+            raise SpecError(f"{what}: {col} = {json.dumps(list(want), default=str)} is a list; a selection names one "
+                            "value per column (for several cells on one side of a [[compare]], select what they "
+                            "share and set pool = true; in a notebook, select each value and join the lists)")
+        present = {json.dumps(v, default=str): v for c in cells if (v := value(c, col)) is not None}
+        if present and not any(_same_kind(want, v) for v in present.values()):
+            raise SpecError(f"{what}: {col} = {json.dumps(want, default=str)} is {_a(type(want).__name__)}, but the "
+                            f"cells' {col} is one of {', '.join(sorted(present))}")
     return [c for c in cells if all(value(c, col) == v for col, v in where.items())]
+
+
+def _a(noun: str) -> str:
+    return f"{'an' if noun[:1] in 'aeiou' else 'a'} {noun}"
+
+
+def _same_kind(a: Any, b: Any) -> bool:
+    """Whether a selection's value ``a`` can equal a cell's value ``b``: numbers with numbers
+    (a bool is its own kind), strings with strings."""
+    def kind(x):
+        return "bool" if isinstance(x, (bool, np.bool_)) else "number" if isinstance(x, (int, float, np.number)) else type(x)
+    return kind(a) == kind(b)
 
 
 def validate_reporting(metric_names: list[str], table: TableSpec, claims: list[Claim], compares: list[Compare],
@@ -228,14 +249,27 @@ def _first_episode(mat: np.ndarray, op: str, value: float) -> np.ndarray:
 
 
 def per_run_stats(ctx: Context, runs: pd.DataFrame) -> pd.DataFrame:
-    """One row per run: cell, replicate, label columns and every per-run statistic."""
+    """One row per run (sorted by cell and replicate): cell, replicate, the cell's label
+    columns and every per-run statistic (:meth:`Context.stat_names`, ``"metric:all"`` and
+    ``"metric:last"``). ``runs`` is :meth:`Context.runs` or any reordering or subset of its
+    runs; every run in it must have all its rows (episodes 1 to n, the same n in a cell),
+    since the statistics are over a run's whole course."""
     group_of = {c["index"]: c["group"] for c in ctx.cells}
     metrics_of = {g["index"]: set(g["metrics"]) for g in ctx.record["groups"]}
     rows = []
     for cell_index, block in runs.groupby("cell", sort=True):
         metric_cols = [m for m in ctx.metric_info if m in runs.columns and m in metrics_of[group_of[cell_index]]]
+        block = block.sort_values(["replicate", "episode"], kind="stable")
         reps = block["replicate"].to_numpy()
-        n_ep = int(block["episode"].max())
+        episodes = block["episode"].to_numpy()
+        n_ep = int(episodes.max())
+        per_run = block.groupby("replicate").size()
+        if len(block) != n_ep * len(per_run) or not (episodes.reshape(-1, n_ep) == np.arange(1, n_ep + 1)).all():
+            short = per_run[per_run != n_ep]
+            raise ResultsError(f"per_run_stats: the runs of cell {cell_index} do not all have rows 1 to {n_ep}"
+                               f" ({ctx.row_label()}s; replicate {short.index[0] if len(short) else per_run.index[0]}"
+                               f" has {short.iloc[0] if len(short) else 'another set'}): pass whole runs, e.g. "
+                               "Context.runs() filtered by cell or replicate, not by episode")
         run_reps = reps.reshape(-1, n_ep)[:, 0]
         n_runs = len(run_reps)
         last = min(ctx.table.last, n_ep)

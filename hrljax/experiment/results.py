@@ -279,10 +279,14 @@ class ResultStore:
             (self.out / name).unlink(missing_ok=True)
 
     def _drop_orphans(self) -> None:
+        """A runs part without its done part (a write stopped between the two) and a done part
+        without its runs part (a runs part deleted by hand) are both runs to compute again."""
         done = {p.name for p in self.done_dir.glob("part-*.parquet")}
-        for p in self.runs_dir.glob("part-*.parquet"):
-            if p.name not in done:
-                p.unlink()
+        runs = {p.name for p in self.runs_dir.glob("part-*.parquet")}
+        for name in runs - done:
+            (self.runs_dir / name).unlink()
+        for name in done - runs:
+            (self.done_dir / name).unlink()
         for d in (self.runs_dir, self.done_dir, self.partial_dir):
             for p in d.glob(".*.tmp-*"):
                 p.unlink()
@@ -291,8 +295,7 @@ class ResultStore:
         parts = sorted(self.done_dir.glob("part-*.parquet"))
         if not parts:
             return set()
-        t = pq.read_table(parts, columns=["cell_id", "replicate"]) if len(parts) == 1 else pa.concat_tables(
-            [pq.read_table(p, columns=["cell_id", "replicate"]) for p in parts])
+        t = pa.concat_tables([read_part(p, ["cell_id", "replicate"]) for p in parts])
         return set(zip(t.column("cell_id").to_pylist(), t.column("replicate").to_pylist()))
 
     def write_chunk(self, group_index: int, cells: list[Cell], replicates: np.ndarray,
@@ -414,23 +417,39 @@ def results_folder(name: str, env_var: str | None = None, root: Path = Path(".."
     return path
 
 
+def read_part(path: Path, columns: list[str] | None = None) -> pa.Table:
+    """One part of ``runs.parquet/`` or ``done.parquet/``; a part that cannot be read (cut
+    short by a full disk, say) is a :class:`ResultsError` saying how to recompute its runs."""
+    try:
+        return pq.read_table(path, columns=columns)
+    except (pa.ArrowException, OSError) as exc:
+        raise ResultsError(f"{path} cannot be read ({str(exc).splitlines()[0]}); delete it and rerun the "
+                           "experiment's command into the same folder: its runs are computed again") from None
+
+
 def load_runs(out: Path, cell_ids: dict[int, int], replicates: int, columns: list[str] | None = None) -> pd.DataFrame:
     runs_dir = Path(out) / RUNS
     parts = sorted(runs_dir.glob("part-*.parquet"))
     if not parts:
-        raise ResultsError(f"{out} has no finished runs yet (no {RUNS}/part-*.parquet)")
+        saved = list((Path(out) / PARTIAL).glob("*.npz"))
+        progress = (f"; {len(saved)} chunk{'s' if len(saved) != 1 else ''} of runs in progress "
+                    f"{'are' if len(saved) != 1 else 'is'} saved at a checkpoint ({PARTIAL}/): rerun the "
+                    "experiment's command into this folder to continue") if saved else ""
+        raise ResultsError(f"{out} has no finished runs yet (no {RUNS}/part-*.parquet){progress}")
     need = None if columns is None else sorted(set(columns) | {"cell_id", "replicate", "episode"})
-    df = pd.concat([pq.read_table(p, columns=need).to_pandas() for p in parts], ignore_index=True)
+    df = pd.concat([read_part(p, need).to_pandas() for p in parts], ignore_index=True)
     df = df[df["cell_id"].isin(list(cell_ids)) & (df["replicate"] < replicates)]
     df = df.assign(cell=df["cell_id"].map(cell_ids).astype(np.int32))
     return df.sort_values(["cell", "replicate", "episode"], kind="stable").reset_index(drop=True)
 
 
 def load_done(out: Path) -> pd.DataFrame:
-    parts = sorted((Path(out) / DONE).glob("part-*.parquet"))
+    """The finished runs (one row each) whose rows are on disk: a done part whose runs part is
+    gone counts as not done, as the next run of the experiment will count it."""
+    parts = [p for p in sorted((Path(out) / DONE).glob("part-*.parquet")) if (Path(out) / RUNS / p.name).exists()]
     if not parts:
         return pd.DataFrame(columns=["cell_id", "replicate", "nonfinite", "nonfinite_metrics"])
-    return pd.concat([pq.read_table(p).to_pandas() for p in parts], ignore_index=True)
+    return pd.concat([read_part(p).to_pandas() for p in parts], ignore_index=True)
 
 
 def installed_version(dist: str) -> str | None:

@@ -56,15 +56,38 @@ HOST_MEMORY_FRACTION = 0.5
 
 @dataclass
 class RunOptions:
-    out: Path | None = None
+    """How :func:`run_experiment` runs, the CLI's flags of ``hrljax run``: ``out`` the results
+    folder (default ``results/<name>``), ``chunk_size`` runs per compiled call (default: planned
+    from memory), ``max_memory`` a budget per device in bytes or a size such as ``"8GB"``,
+    ``fresh`` replaces what ``out`` holds, ``progress`` draws the progress bar,
+    ``checkpoint_every`` saves runs in progress every that many episodes (None: the
+    experiment's; 0: never)."""
+
+    out: Path | str | None = None
     chunk_size: int | None = None
-    max_memory: int | None = None
+    max_memory: int | str | None = None
     fresh: bool = False
     progress: bool = True
-    checkpoint_every: int | None = None  # episodes; None: the experiment's; 0: no checkpoints
+    checkpoint_every: int | None = None
 
     def __post_init__(self):
         """Bad options are named here, before anything is written or compiled."""
+        for name in ("chunk_size", "checkpoint_every"):
+            v = getattr(self, name)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, np.integer))):
+                raise SpecError(f"{name} = {v!r}: must be a whole number (--{name.replace('_', '-')})")
+        for name in ("fresh", "progress"):
+            if not isinstance(getattr(self, name), bool):
+                raise SpecError(f"{name} = {getattr(self, name)!r}: must be True or False")
+        if isinstance(self.max_memory, str):
+            self.max_memory = parse_memory(self.max_memory)
+        elif self.max_memory is not None and (isinstance(self.max_memory, bool)
+                                              or not isinstance(self.max_memory, (int, float, np.number))
+                                              or not self.max_memory > 0):
+            raise SpecError(f"max_memory = {self.max_memory!r}: must be a positive number of bytes or a size "
+                            "such as '8GB'")
+        if self.out is not None and not isinstance(self.out, (str, Path)):
+            raise SpecError(f"out = {self.out!r}: must be a folder path")
         if self.chunk_size is not None and self.chunk_size < 1:
             raise SpecError(f"--chunk-size {self.chunk_size}: must be >= 1")
         if self.checkpoint_every is not None and self.checkpoint_every < 0:
@@ -107,11 +130,22 @@ class GroupTiming:
 
 @dataclass
 class RunResult:
+    """What :func:`run_experiment` did: ``out`` the results folder (its tables: summary.md,
+    summary.csv; its runs: ``Context.load(out).runs()``), ``grid`` the cells run,
+    ``timings`` one :class:`GroupTiming` per compiled program, ``nonfinite_runs`` the runs
+    this call computed with a NaN or infinite metric, ``skipped_runs`` the runs already in
+    ``out`` that were not recomputed."""
+
     out: Path
     grid: Grid
     timings: list[GroupTiming] = field(default_factory=list)
     nonfinite_runs: int = 0
     skipped_runs: int = 0
+
+    def __repr__(self) -> str:
+        ran = sum(t.runs for t in self.timings)
+        return (f"RunResult(out={str(self.out)!r}, cells={len(self.grid.cells)}, runs={self.grid.n_runs}, "
+                f"computed={ran}, skipped_runs={self.skipped_runs}, nonfinite_runs={self.nonfinite_runs})")
 
 
 def parse_memory(text: str) -> int:
@@ -460,11 +494,23 @@ def run_group(grid: Grid, group: Group, todo: list[tuple[int, int]], pieces, mes
     return timing, nonfinite
 
 
-def run_experiment(spec: ExperimentSpec, opts: RunOptions | None = None, console=None) -> RunResult:
-    """Run every missing run of ``spec`` and write the results folder (see results.py)."""
+def run_experiment(spec: ExperimentSpec | str | Path, opts: RunOptions | None = None, console=None) -> RunResult:
+    """Run every missing run of ``spec`` (an :class:`ExperimentSpec` from
+    :func:`~hrljax.experiment.spec.load_spec`, or an experiment's name or file as is) and write
+    the results folder (see results.py); returns a :class:`RunResult`, whose ``out`` is the
+    folder to read with :class:`~hrljax.experiment.reduce.Context`. Ctrl-C raises
+    :class:`Interrupted` once what is finished is saved."""
     from hrljax.experiment import reduce
     from hrljax.experiment.progress import Progress
+    from hrljax.experiment.spec import load_spec
 
+    if isinstance(spec, (str, Path)):
+        spec = load_spec(spec)
+    elif not isinstance(spec, ExperimentSpec):
+        raise SpecError(f"run_experiment: {type(spec).__name__} is not an experiment; pass load_spec(...)'s "
+                        "result, or an experiment's name or file")
+    if opts is not None and not isinstance(opts, RunOptions):
+        raise SpecError(f"run_experiment: opts is a {type(opts).__name__}; pass RunOptions(...)")
     opts = opts or RunOptions()
     enable_compilation_cache()
     grid = resolve(spec)
@@ -573,11 +619,7 @@ def check_where_values(spec: ExperimentSpec, grid: Grid, where: dict[str, Any], 
     """A selection's value that no run of this experiment could take: a condition the file does
     not define, or a value outside a grid axis that no ``--set`` changed. (An axis narrowed
     with ``--set`` may leave a claim no cell; the tables then leave it out, saying so.)"""
-    for col, want in where.items():
-        if isinstance(want, list):
-            raise SpecError(f"{what}: {col} = {json.dumps(want, default=str)} is a list; a selection names one value "
-                            "per column (for several cells on one side of a [[compare]], select what they share "
-                            "and set pool = true)")
+    for col, want in where.items():  # (a list is refused by grid.select, which the caller runs first)
         for a in grid.axes:
             if a.column != col or a.path in spec.set_paths or f"{a.kind}.{a.key}" in spec.set_paths:
                 continue

@@ -219,11 +219,22 @@ def parse_value(text: str, path: str = "") -> Any:
 
 
 def apply_override(raw: dict, item: str) -> str:
-    """Apply one ``section.key=value`` (or ``section.component.key=value``) to ``raw``;
-    returns the dotted path it set."""
+    """Apply one ``section.key=value`` (or ``section.component.key=value``, the value in TOML)
+    to ``raw``; returns the dotted path it set."""
+    if not isinstance(item, str):
+        raise SpecError(f"override {item!r}: expected a string SECTION.SETTING=VALUE, e.g. 'learner.alpha=0.1' "
+                        "(or pass overrides as a dict, {'learner.alpha': 0.1})")
     if "=" not in item:
         raise SpecError(f"--set {item!r}: expected SECTION.SETTING=VALUE, e.g. learner.alpha=0.1")
     path, text = item.split("=", 1)
+    return set_override(raw, path, parse_value(text.strip(), path.strip()))
+
+
+def set_override(raw: dict, path: str, value: Any) -> str:
+    """Set the setting at dotted ``path`` (``section.key`` or ``section.component.key``) of
+    ``raw`` to ``value`` (a list: a grid axis); returns the path."""
+    if not isinstance(path, str):
+        raise SpecError(f"override {path!r}: a setting is named by a string, e.g. 'learner.alpha'")
     parts = path.strip().split(".")
     if len(parts) not in (2, 3) or not all(parts):
         raise SpecError(f"--set {item!r}: expected SECTION.SETTING=VALUE or SECTION.COMPONENT.SETTING=VALUE")
@@ -236,7 +247,6 @@ def apply_override(raw: dict, item: str) -> str:
     if section not in settable:
         raise SpecError(f"--set {path}: unknown section '{section}'{did_you_mean(section, settable)}; "
                         f"settable sections: {', '.join(settable)}")
-    value = parse_value(text.strip(), path)
     node = raw.setdefault(section, {})
     for part in parts[1:-1]:
         node = node.setdefault(part, {})
@@ -248,10 +258,15 @@ def apply_override(raw: dict, item: str) -> str:
 
 # -- loading ----------------------------------------------------------------------------
 
-def load_spec(name_or_path: str | Path | dict, overrides: list[str] | tuple = (),
+def load_spec(name_or_path: str | Path | dict, overrides: list[str] | tuple | dict = (),
               replicates: int | None = None, seed: int | None = None) -> ExperimentSpec:
-    """Read an experiment (a name, a file, or an already-parsed dict) and validate its shape.
+    """Read an experiment (a name, a file, or an already-parsed dict) and validate its shape;
+    returns the :class:`ExperimentSpec` that :func:`hrljax.experiment.runner.run_experiment` runs.
 
+    ``overrides`` are the CLI's ``--set`` items, either as strings in TOML
+    (``["learner.alpha=[0.1, 0.2]"]``) or as a dict of Python values
+    (``{"learner.alpha": [0.1, 0.2], "learner.backup": True}``); a list value is a grid axis.
+    ``replicates`` and ``seed`` are the CLI's ``--seeds`` and ``--seed``.
     Component settings are checked against their schemas in :mod:`hrljax.experiment.grid`,
     which needs the registry; everything else is checked here.
     """
@@ -265,7 +280,13 @@ def load_spec(name_or_path: str | Path | dict, overrides: list[str] | tuple = ()
         except tomllib.TOMLDecodeError as exc:
             raise SpecError(f"{path}: not valid TOML: {exc}") from None
         source = str(path)
-    set_paths = {apply_override(raw, item) for item in overrides}
+    if isinstance(overrides, str):
+        raise SpecError(f"overrides={overrides!r} is one string; give a list of them, [{overrides!r}], "
+                        "or a dict of values, e.g. {'learner.alpha': 0.1}")
+    if isinstance(overrides, dict):
+        set_paths = {set_override(raw, path, value) for path, value in overrides.items()}
+    else:
+        set_paths = {apply_override(raw, item) for item in overrides}
 
     unknown = [k for k in raw if k not in SECTIONS]
     if unknown:
