@@ -24,6 +24,8 @@ BAD = [
     (["--set", "learner.momentum=[0.1,0.2]"], ["learner.momentum", "not a setting of learner 'q_lambda'"]),
     (["--set", "env.name=bag_shaker"], ["env.name", "did you mean 'bag_shake'"]),
     (["--set", "lerner.alpha=0.1"], ["unknown section 'lerner'", "did you mean 'learner'"]),
+    (["--set", "alpha=0.1"], ["--set 'alpha': expected SECTION.SETTING=VALUE"]),
+    (["--set", "learner.alpha"], ["--set 'learner.alpha': expected SECTION.SETTING=VALUE"]),
     (["--set", "env.backend=bullet"], ["env.backend", "one of 'kinematic', 'mjx'"]),
     (["--set", "learner.alpha=0"], ["learner.alpha = 0", "(0, 1]"]),
     (["--set", "env.n_objects=2.5"], ["env.n_objects", "whole number"]),

@@ -237,7 +237,7 @@ def set_override(raw: dict, path: str, value: Any) -> str:
         raise SpecError(f"override {path!r}: a setting is named by a string, e.g. 'learner.alpha'")
     parts = path.strip().split(".")
     if len(parts) not in (2, 3) or not all(parts):
-        raise SpecError(f"--set {item!r}: expected SECTION.SETTING=VALUE or SECTION.COMPONENT.SETTING=VALUE")
+        raise SpecError(f"--set {path!r}: expected SECTION.SETTING=VALUE or SECTION.COMPONENT.SETTING=VALUE, e.g. learner.alpha=0.1")
     section = parts[0]
     settable = ("experiment", *COMPONENT_KINDS)
     if section in SECTIONS and section not in settable:
