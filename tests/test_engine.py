@@ -547,6 +547,8 @@ def test_python_callers_get_named_errors_and_order_free_statistics(tmp_path):
     with pytest.raises(SpecError, match=r'learner.alpha = "0.05" is a str, but the cells\' learner.alpha is one of 0.05, 0.1'):
         ctx.select({"learner.alpha": "0.05"})
     assert [c["index"] for c in ctx.select({"learner.alpha": 0.1})] == [1]
+    with pytest.raises(SpecError, match=r"--last 2.5: must be a whole number"):
+        write_summary(out, last=2.5, write=False)
 
     parts = sorted((out / "runs.parquet").glob("part-*.parquet"))
     assert len(parts) == 4

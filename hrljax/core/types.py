@@ -175,7 +175,20 @@ class Learner(Component):
     SARSA-style and trace-cutting learners need it). A learner whose update ignores it and
     whose paper acts with the updated weights (the table-balancing DQN, Fig. 5) sets
     ``acts_after_update``: the trial then updates first and picks the next action after,
-    with the same key, and ``next_action``/``next_greedy`` hold nothing meaningful."""
+    with the same key, and ``next_action``/``next_greedy`` hold nothing meaningful.
+
+    The contract every learner implements (pure functions of one run; the engine vmaps them):
+
+    * ``init(key, spec: EnvSpec, hp) -> state``: the learner's state (a pytree of arrays)
+      before the first episode; ``hp`` holds the learner's dynamic settings.
+    * ``act(key, state, obs, mask, hp) -> (action, was_greedy)``: the action taken in ``obs``
+      among the legal ones of ``mask`` (int32), and whether it was the greedy choice (bool;
+      Watkins' trace cut reads it).
+    * ``update(state, transition: Transition, hp) -> state``: one step of learning; it must
+      leave ``state`` unchanged where ``transition.valid`` is False.
+    * optional: ``begin_episode``/``end_episode`` (below; ``end_episode`` may return
+      per-episode metrics declared in ``metrics``), ``greedy`` (the learned policy's action,
+      for figures) and ``bind`` (the advisor)."""
 
     kind = "learner"
     metrics: ClassVar[tuple[MetricSpec, ...]] = ()

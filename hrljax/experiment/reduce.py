@@ -56,6 +56,8 @@ class Context:
 
     @classmethod
     def load(cls, out: Path) -> "Context":
+        """The results folder ``out`` (a :class:`ResultsError` if it is none) as the tables read
+        it; :meth:`runs` gives its runs, :attr:`cells` its grid cells."""
         path = Path(out) / SPEC
         if not Path(out).is_dir():
             raise ResultsError(f"{out}: no such folder")
@@ -67,6 +69,9 @@ class Context:
 
     @property
     def cells(self) -> list[dict[str, Any]]:
+        """The grid's cells in table order: dicts of ``index`` (the ``cell`` column of the
+        runs and tables), ``cell_id``, ``label`` (its grid columns' values) and ``settings``
+        (every setting, dotted: ``"learner.alpha"``)."""
         return self.record["cells"]
 
     def runs(self, columns: list[str] | None = None) -> pd.DataFrame:
@@ -100,6 +105,7 @@ class Context:
 
     @property
     def columns(self) -> list[str]:
+        """The grid columns that tell cells apart (axes and ``condition``), as in the tables."""
         return self.record["columns"]
 
     @property
@@ -699,6 +705,8 @@ def write_summary(out: Path, last: int | None = None, write: bool = True) -> str
     ``last`` replaces the experiment's ``table.last`` (the window of the 'last' columns and
     of the paper numbers read over it) for this reading; spec.json keeps the experiment's.
     ``write=False`` only reads: the folder's tables and figures are left as they are."""
+    if last is not None and (isinstance(last, bool) or not isinstance(last, (int, np.integer))):
+        raise SpecError(f"--last {last!r}: must be a whole number of the rows each run has (episodes, laps)")
     ctx = Context.load(out)
     cell_ids = {c["cell_id"]: c["index"] for c in ctx.cells}
     runs = ctx.runs()

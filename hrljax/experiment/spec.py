@@ -148,6 +148,11 @@ class TableSpec:
 
 @dataclass
 class ExperimentSpec:
+    """One experiment as :func:`load_spec` read it (its file with the overrides applied):
+    the components' settings, grid and conditions, and its reporting ([table], [[paper]],
+    [[compare]], [[figure]]). Settings are checked against the components' schemas only
+    when it is resolved into a grid (:func:`hrljax.experiment.grid.resolve`)."""
+
     name: str
     title: str
     paper: str

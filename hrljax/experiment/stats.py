@@ -45,6 +45,8 @@ class MeanCI:
 
 
 def mean_ci(values, level: float = LEVEL, seed: int = 0, share: bool = False) -> MeanCI:
+    """The mean of the finite ``values`` (one per run) with its ``level`` interval, chosen as
+    the module docstring says; ``share``: the values are a 0/1 indicator per run."""
     x = np.asarray(values, np.float64)
     x = x[np.isfinite(x)]
     n = len(x)
@@ -107,6 +109,8 @@ class TwoSample:
 
 
 def two_sample(a, b) -> TwoSample:
+    """Welch's t and Mann-Whitney U tests (two-sided) between the finite values of ``a`` and
+    ``b`` (one per run); NaN p values where either side has fewer than two."""
     a = np.asarray(a, np.float64)
     b = np.asarray(b, np.float64)
     a, b = a[np.isfinite(a)], b[np.isfinite(b)]
