@@ -241,27 +241,39 @@ def test_runs_are_batch_invariant_and_deterministic():
     assert np.ptp(np.asarray(batched(keys, params)["reward"])) > 0  # the runs differ: the keys reach them
 
 
-def test_a_run_cut_into_segments_is_the_whole_run():
-    """The runner's checkpoints (``Trial.segments``): three segments of two episodes, chained
-    through their carry, give the whole run's rows bit for bit, with policy tests (every
-    third episode) and blocks of two episodes falling across the cuts."""
-    env, learner, trial = small_trial()
-    params = params_of(env, learner, trial, epsilon=0.3, alpha=0.02)
-    keys = jax.random.split(jax.random.key(5), 4)
+def whole_and_segmented(env, learner, trial, keys, params, every):
+    """A batch of runs as one program and as the chain of segments of at most ``every``
+    episodes the runner checkpoints between; returns (whole rows, joined rows, length)."""
     whole = jax.jit(jax.vmap(trial.make(env, learner, None), in_axes=(0, None)))(keys, params)
-    init, segment, length = trial.segments(env, learner, None, 3)
-    assert length == 2  # the longest piece of at most 3 episodes in whole blocks of 2 that divides 6
+    init, segment, length = trial.segments(env, learner, None, every)
     carry = jax.jit(jax.vmap(init, in_axes=(0, None)))(keys, params)
     piece = jax.jit(jax.vmap(segment, in_axes=(0, None, 0, None)))
     parts = []
-    for start in (0, 2, 4):
+    for start in range(0, int(trial.static["episodes"]), length):
         carry, rows = piece(keys, params, carry, jnp.int32(start))
         parts.append(rows)
-    assert {k: v.shape for k, v in parts[0].items()}["precision"] == (4, 1)  # one block per segment
-    for k in whole:
-        np.testing.assert_array_equal(np.concatenate([np.asarray(p[k]) for p in parts], axis=1),
-                                      np.asarray(whole[k]), err_msg=k)
-    assert np.asarray(whole["precision"])[:, -1].max() > 0  # the tests ran
+    joined = {k: np.concatenate([np.asarray(p[k]) for p in parts], axis=1) for k in whole}
+    return jax.tree.map(np.asarray, whole), joined, length
+
+
+def test_a_run_cut_into_segments_is_the_whole_run():
+    """The runner's checkpoints (``Trial.segments``): three segments of two episodes, chained
+    through their carry, give the whole run's rows bit for bit, with policy tests (every
+    third episode) and blocks of two episodes falling across the cuts; and so do segments
+    of two blocks of 10 episodes against a whole run of four, whose block means were a
+    product with ones that XLA rounded by the number of rows (tilt_deg differed)."""
+    env, learner, trial = small_trial()
+    params = params_of(env, learner, trial, epsilon=0.3, alpha=0.02)
+    keys = jax.random.split(jax.random.key(5), 4)
+    whole, joined, length = whole_and_segmented(env, learner, trial, keys, params, 3)
+    assert length == 2  # the longest piece of at most 3 episodes in whole blocks of 2 that divides 6
+    assert whole["precision"].shape == (4, 3) and whole["precision"][:, -1].max() > 0  # the tests ran
+    env, learner, long_trial = small_trial(episodes=40, eval_every=10, block=10)
+    whole_long, joined_long, length_long = whole_and_segmented(env, learner, long_trial, keys[:2], params, 20)
+    assert length_long == 20 and whole_long["loss"].shape == (2, 4)
+    for a, b in ((whole, joined), (whole_long, joined_long)):
+        for k in a:
+            np.testing.assert_array_equal(b[k], a[k], err_msg=k)
     for bad in (1, 0):  # less than a block
         with pytest.raises(SpecError, match=rf"checkpoint_every \(--checkpoint-every\) = {bad} is not allowed: .*"
                                             "the nearest allowed: 2$"):

@@ -26,6 +26,9 @@ def fsum(x):
     difference). An unrolled chain of adds is order-fixed too but made the whole
     bag-shaking program 9x slower on the CPU (XLA fused it badly); the product costs
     nothing. Multiplying by 1.0 is exact, so only the order of the adds matters.
+    It holds across batch sizes of the run axis (tested), but not across every shape: the
+    episodic trial's block means over 2 or 10 blocks of a run came out rounded differently,
+    so they use :func:`pairwise_sum` over the last axis.
     """
     x = jnp.asarray(x)
     return jnp.dot(x, jnp.ones(x.shape[-1], x.dtype), precision=lax.Precision.HIGHEST)
@@ -40,8 +43,9 @@ def norm3(a):
     return jnp.sqrt(dot3(a, a))
 
 
-def pairwise_sum(x):
-    """Sum of all elements of ``x`` as a tree of elementwise adds (halves added to halves).
+def pairwise_sum(x, axis=None):
+    """Sum of all elements of ``x`` (``axis=-1``: over its last axis) as a tree of
+    elementwise adds (halves added to halves).
 
     For long vectors (a network's squared gradient): XLA's reduction emitters and even a
     product with a vector of ones block a long reduction by the batch size around it
@@ -53,15 +57,25 @@ def pairwise_sum(x):
     fuses them into one pass; one halving per pass was 18x slower on the CPU for the DQN's
     2.2M-element gradient, each level's output read by two slices of the next and so
     written out.
+
+    Over the last axis it is the row sums that must not depend on how many rows there are:
+    the episodic trial's blocks of episodes, which a run cut into checkpointed segments
+    reduces a few blocks at a time (``fsum``, a product with ones, gave other roundings for 2
+    rows than for 10 there).
     """
-    x = jnp.asarray(x).reshape(-1)
-    size = 1 << max(0, (x.shape[0] - 1).bit_length())
-    x = jnp.pad(x, (0, size - x.shape[0]))
-    while x.shape[0] > 1:
-        n = x.shape[0] >> min(4, x.shape[0].bit_length() - 1)  # the length after this pass
-        parts = [x[i:i + n] for i in range(0, x.shape[0], n)]
+    x = jnp.asarray(x)
+    if axis is None:
+        x = x.reshape(-1)
+    elif axis not in (-1, x.ndim - 1):
+        raise ValueError("pairwise_sum: axis must be None or the last axis")
+    k = x.shape[-1]
+    size = 1 << max(0, (k - 1).bit_length())
+    x = jnp.pad(x, [(0, 0)] * (x.ndim - 1) + [(0, size - k)])
+    while x.shape[-1] > 1:
+        n = x.shape[-1] >> min(4, x.shape[-1].bit_length() - 1)  # the length after this pass
+        parts = [x[..., i:i + n] for i in range(0, x.shape[-1], n)]
         while len(parts) > 1:  # one halving: element i meets element i + len / 2
             half = len(parts) // 2
             parts = [parts[i] + parts[i + half] for i in range(half)]
         x = parts[0]
-    return x[0]
+    return x[..., 0]

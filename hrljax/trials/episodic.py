@@ -43,7 +43,7 @@ from jax import lax
 
 from hrljax.core import keys
 from hrljax.core.errors import SpecError
-from hrljax.core.numerics import fsum
+from hrljax.core.numerics import fsum, pairwise_sum
 from hrljax.core.registry import register
 from hrljax.core.settings import Int, Schema
 from hrljax.core.tree import tree_where
@@ -186,7 +186,7 @@ class EpisodicTrial(Trial):
             if block == 1:
                 return series
             rows = series.reshape(series.shape[0] // block, block)
-            return rows[:, -1] if name in probe_names else fsum(rows) / block
+            return rows[:, -1] if name in probe_names else pairwise_sum(rows, axis=-1) / block  # any number of rows
 
         def test_policy(key, lstate, ep):
             """The greedy policy on fresh probes: (precision, optimal)."""
