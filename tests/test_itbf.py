@@ -3,6 +3,8 @@ trial's batch invariance, determinism and bad-input errors; the punisher's chann
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -229,16 +231,26 @@ def test_trace_is_the_same_run_and_draws(tmp_path, monkeypatch):
     assert drawn["arrows"] > 10  # arrowheads along the path: which way the robot drove
 
 
-def test_the_experiment_runs_end_to_end_from_the_command_line(tmp_path):
-    """itbf_wall_following, shrunk (15 beams, a small ensemble, one lap of each map): the
-    table with the paper's numbers, the per-lap figures and the trajectory figure."""
+def test_the_experiment_runs_end_to_end_from_the_command_line(tmp_path, monkeypatch):
+    """itbf_wall_following, shrunk (15 beams, a small ensemble, one lap of each map) and swept
+    over a setting: the table with the paper's numbers, the per-lap figures and the
+    trajectory figure, drawn for the first of the two cells its ``where = {}`` now selects
+    (a grid made the experiment refuse to run: "it must select exactly one")."""
+    from matplotlib.figure import Figure
+
+    titles = {}
+    save = Figure.savefig
+    monkeypatch.setattr(Figure, "savefig", lambda fig, path, *a, **kw: (titles.update(
+        {Path(path).name: " ".join([fig.texts[0].get_text()] if fig.texts else [])
+         + " ".join(ax.get_title() for ax in fig.axes)}), save(fig, path, *a, **kw)))
     out = tmp_path / "itbf"
     small = ["env.laser_beams=15", "learner.n_decision=4", "learner.n_observation=2", "learner.max_states=24",
-             "trial.laps=1", "trial.unseen_laps=1"]
+             "trial.laps=1", "trial.unseen_laps=1", "learner.beta1=[0.05, 0.1]"]
     text = cli_run_small("itbf_wall_following", out, small)
     assert "laps in the hall before it performs without errors" in text and "| 7.00 |" in text
     for name in ("trajectory.png", "punishments_per_lap.png", "predicted_tbf.png"):
         assert (out / name).stat().st_size > 10_000, name
+    assert "learner.beta1=0.05, replicate 0; cell 0, the first of the 2 cells it selects" in titles["trajectory.png"]
 
 
 def test_bad_settings_are_named_before_anything_compiles(tmp_path, capsys):

@@ -52,9 +52,11 @@ def greedy_policy(ctx, cell_index: int, replicate: int):
 
 
 def check_run_figure(grid, fig_spec) -> None:
-    """Before anything compiles: the figure selects one cell whose components can draw it
-    (a policy figure: an env that draws a trajectory and a learner with a greedy policy;
-    a trajectory figure: a trial that traces a run and an env that draws the trace)."""
+    """Before anything compiles: the first cell the figure selects (the one it draws: a grid
+    added with ``--set`` makes ``where`` select several) has components that can draw it (a
+    policy figure: an env that draws a trajectory and a learner with a greedy policy; a
+    trajectory figure: a trial that traces a run and an env that draws the trace). One that
+    selects none (its value narrowed away with ``--set``) is left out, as the tables say."""
     from hrljax.core.types import Learner
 
     what = f"figure '{fig_spec.name}'"
@@ -62,8 +64,8 @@ def check_run_figure(grid, fig_spec) -> None:
         raise SpecError(f"{what}: replicate = {fig_spec.replicate} is out of range: the experiment runs "
                         f"{grid.replicates} replicate(s) a cell, numbered from 0")
     chosen = grid.select(fig_spec.where, what)
-    if len(chosen) != 1:
-        raise SpecError(f"{what}: where = {fig_spec.where} selects {len(chosen)} cells; it must select exactly one")
+    if not chosen:
+        return
     group, _ = grid.group_of(chosen[0])
     env = group.classes["env"].build(group.static["env"])  # a backend may be its own class
     if fig_spec.kind == "trajectory":
@@ -100,15 +102,16 @@ def render_run_figure(ctx, fig_spec, prs) -> None:
     from hrljax.experiment.reduce import stat_column
 
     cells = ctx.select(fig_spec.where, f"figure '{fig_spec.name}'")
-    if len(cells) != 1:
-        raise SpecError(f"figure '{fig_spec.name}': where = {fig_spec.where} selects {len(cells)} cells; it must "
-                        "select exactly one")
-    cell = cells[0]
+    if not cells:  # named under "Left out" by the summary
+        return
+    cell = cells[0]  # where a grid makes `where` select several, the first (the title says so)
     replicate, which = fig_spec.replicate, f"replicate {fig_spec.replicate}"
     if replicate == "median":
         column = stat_column(ctx, fig_spec.metric, fig_spec.window)
         replicate, median = median_run(prs, cell["index"], column)
         which = f"replicate {replicate}, the median run by {column} ({median:.3g})"
+    if len(cells) > 1:
+        which += f"; cell {cell['index']}, the first of the {len(cells)} cells it selects"
     label = ", ".join([f"{k}={v}" for k, v in cell["label"].items() if v is not None] + [which])
     if fig_spec.kind == "trajectory":
         comps, params, run_key = run_of(ctx, cell["index"], replicate)
