@@ -178,7 +178,9 @@ def cmd_run(args) -> int:
             f"{stop.done} of {stop.total} runs are saved in {stop.out}"
             + (", and the runs in progress at their last checkpoint" if stop.partial else ""))
         tables = f" ('hrljax table {stop.out}' writes the tables of those)" if isinstance(stop, Interrupted) and stop.done else ""
-        print(f"\ninterrupted: {held}; rerun the same command to compute only the rest{tables}", file=sys.stderr)
+        again = ("rerun the same command without --fresh (which would delete them) to compute only the rest"
+                 if args.fresh else "rerun the same command to compute only the rest")
+        print(f"\ninterrupted: {held}; {again}{tables}", file=sys.stderr)
         return 130
     text = (result.out / "summary.md").read_text()
     print(text)

@@ -112,6 +112,9 @@ def test_ctrl_c_says_how_many_runs_are_saved(tmp_path, monkeypatch, capsys):
     err = capsys.readouterr().err
     assert f"interrupted: 1 of 2 runs are saved in {tmp_path / 'o'}; rerun the same command" in err, err
     assert "Traceback" not in err
+    calls.clear()  # the same, run with --fresh: the same command again would delete what is saved
+    assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o"), "--chunk-size", "1", "--fresh"]) == 130
+    assert "rerun the same command without --fresh (which would delete them)" in capsys.readouterr().err
 
 
 def test_a_run_stopped_midway_leaves_no_tables_of_an_earlier_state(tmp_path, monkeypatch, capsys):
