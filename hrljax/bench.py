@@ -70,31 +70,41 @@ def run_bench(experiment: str, runs: list[int], numpy_runs: int = 2, episodes: i
     env_rec = environment_record()
     base = numpy_baseline(spec, numpy_runs) if numpy_runs > 0 else None
     grid = resolve(spec)
-    st = grid.cells[0].settings
-    slots_per_run = st.get("trial.episodes", 1) * st.get("env.max_actions", 1)
+    group = grid.groups[0]
+    comps = group.build()
+    # the action slots of one run: an episodic trial's episodes times the env's horizon (the
+    # program steps them all, masked after an episode ends); other trials: not counted
+    episodic = comps["trial"].name == "episodic"
+    slots_per_run = int(comps["trial"].static["episodes"]) * int(comps["env"].max_steps) if episodic else None
     print(f"device: {env_rec['devices'][0]} x{env_rec['device_count']}, jax {env_rec['jax']}, "
           f"experiment {spec.name} {overrides or ''}")
     if base:
         print(f"NumPy baseline (one run at a time, {base['runs']} runs): {base['agent_steps_per_s']:,.0f} agent-steps/s")
+    elif numpy_runs > 0:
+        print("no NumPy baseline for this experiment (there is one for Q(lambda) on the kinematic bag): "
+              "the 'x NumPy' column is '-'")
     else:
         print("no NumPy baseline (--numpy-runs 0): the 'x NumPy' column is '-'")
-    group = grid.groups[0]
     timed = f"program 1 ({grid.program_label(group)}), its runs spread over its {len(group.cells)} cell(s)"
     if len(grid.groups) > 1:
         timed += f"; the grid's other {len(grid.groups) - 1} program(s) are not timed: narrow it with --set to time one"
     print(f"timed: {timed}")
-    print("slots/s: the horizon's action slots a second, those after a run's episode ended included "
-          "(the program steps them, masked)")
+    if episodic:
+        print("slots/s: the horizon's action slots a second, those after a run's episode ended included "
+              "(the program steps them, masked)")
+    else:
+        print(f"slots/s: '-' (trial {comps['trial'].name} has no fixed horizon of action slots)")
     header = f"{'runs':>9} {'compile s':>10} {'run s':>9} {'agent-steps/s':>15} {'slots/s':>14} {'x NumPy':>9}"
     print(header)
     records = []
     for n in runs:
         res = bench_program(spec, n, repeats=2 if n <= 100_000 else 1)
         rate = res["agent_steps"] / res["run_s"]
-        slots = n * slots_per_run / res["run_s"]
+        slots = n * slots_per_run / res["run_s"] if slots_per_run else float("nan")
         ratio = rate / base["agent_steps_per_s"] if base else float("nan")
         shown = f"{ratio:>9.1f}" if base else f"{'-':>9}"
-        print(f"{n:>9} {res['compile_s']:>10.1f} {res['run_s']:>9.3f} {rate:>15,.0f} {slots:>14,.0f} {shown}",
+        slots_shown = f"{slots:>14,.0f}" if slots_per_run else f"{'-':>14}"
+        print(f"{n:>9} {res['compile_s']:>10.1f} {res['run_s']:>9.3f} {rate:>15,.0f} {slots_shown} {shown}",
               flush=True)
         rec = {"experiment": spec.name, "overrides": overrides, "program": grid.program_label(group), **res,
                "agent_steps_per_s": rate, "slots_per_s": slots, "numpy": base, "speedup_vs_numpy": ratio,

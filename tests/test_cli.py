@@ -683,6 +683,13 @@ def test_bench_times_one_program_and_says_which(tmp_path, capsys):
     assert [r["runs"] for r in recs] == [2, 4]
     assert all(r["agent_steps"] > 0 and r["agent_steps_per_s"] > 0 and r["speedup_vs_numpy"] > 0 for r in recs)
     assert recs[0]["program"].endswith("env.n_objects=3")
+    # the same runs stored as one row of two episodes (trial.block, a setting that is no part of
+    # the run keys) took the same steps: a row's steps are a mean over its episodes, which the
+    # count took for a sum
+    blocked = tmp_path / "blocked.jsonl"
+    assert main(["bench", "q_lambda_bag_shake", "--runs", "2", "--numpy-runs", "0", "--episodes", "2",
+                 "--set", "env.n_objects=3", "--set", "trial.block=2", "--out", str(blocked)]) == 0
+    assert json.loads(blocked.read_text())["agent_steps"] == recs[0]["agent_steps"]
     assert main(["bench", "q_lambda_bag_shake", "--runs", "2,x"]) == 2
     assert "--runs '2,x': expected comma-separated numbers" in capsys.readouterr().err
 

@@ -468,7 +468,6 @@ def run_group(grid: Grid, group: Group, todo: list[tuple[int, int]], pieces, mes
                          compile_s, 0.0, nbytes)
     bar.status(f"running program {group.index + 1}/{len(grid.groups)}: {size} runs per chunk")
     steps, nonfinite = 0.0, 0
-    per_row = comps["trial"].episodes_per_row  # a row's steps are a mean over its episodes
     first_n = len(resumed.cell_ids) if resumed is not None else 0
     bounds = [(0, first_n)] if first_n else []
     bounds += [(start, min(size, len(inputs) - start)) for start in range(first_n, len(inputs), size)]
@@ -484,8 +483,7 @@ def run_group(grid: Grid, group: Group, todo: list[tuple[int, int]], pieces, mes
                                    bar, n, log)
         metrics = {k: v[:n] for k, v in metrics.items()}
         timing.run_s += time.perf_counter() - t0
-        if "steps" in metrics:
-            steps += per_row * float(np.sum(metrics["steps"], dtype=np.float64))
+        steps += agent_steps(comps["trial"], metrics)
         if jax.process_index() == 0:
             nonfinite += store.write_chunk(group.index, inputs.cells(start, n), inputs.reps[start:start + n], metrics)
             if pieces is not None:
@@ -629,6 +627,14 @@ def check_where_values(spec: ExperimentSpec, grid: Grid, where: dict[str, Any], 
                                 f"experiment runs, {json.dumps(list(a.values), default=str)}{hint}")
 
 
+def agent_steps(trial, metrics: dict[str, Any]) -> float:
+    """The agent steps the runs of ``metrics`` took (their ``steps`` metric; a row of a trial
+    that stores blocks of episodes holds the mean over its episodes); 0 without one."""
+    if "steps" not in metrics:
+        return 0.0
+    return trial.episodes_per_row * float(np.sum(np.asarray(metrics["steps"]), dtype=np.float64))
+
+
 def bench_program(spec: ExperimentSpec, runs: int, repeats: int = 1) -> dict[str, Any]:
     """Time one program of ``spec`` at ``runs`` runs (no results written): for benchmarks."""
     enable_compilation_cache()
@@ -652,6 +658,6 @@ def bench_program(spec: ExperimentSpec, runs: int, repeats: int = 1) -> dict[str
         out = program.compiled(*dev_inputs)
         jax.block_until_ready(out)
         times.append(time.perf_counter() - t0)
-        steps = float(jnp.sum(out["steps"][:runs]))
+        steps = agent_steps(group.build()["trial"], {k: v[:runs] for k, v in out.items()})
     return {"runs": runs, "compile_s": compile_s, "run_s": min(times), "run_s_all": times,
             "agent_steps": steps, "memory_bytes": compiled_bytes(program.compiled)}
