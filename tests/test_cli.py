@@ -25,6 +25,8 @@ BAD = [
     (["--set", "env.name=bag_shaker"], ["env.name", "did you mean 'bag_shake'"]),
     (["--set", "lerner.alpha=0.1"], ["unknown section 'lerner'", "did you mean 'learner'"]),
     (["--set", "alpha=0.1"], ["--set 'alpha': expected SECTION.SETTING=VALUE"]),
+    (["--set", "learner.alpha=0.1", "--set", "learner.alpha=0.2"], ["--set learner.alpha is given 2 times"]),
+    (["--seeds", "2", "--set", "experiment.replicates=3"], ["--seeds 2 and --set experiment.replicates=3 disagree"]),
     (["--set", "learner.alpha"], ["--set 'learner.alpha': expected SECTION.SETTING=VALUE"]),
     (["--set", "env.backend=bullet"], ["env.backend", "one of 'kinematic', 'mjx'"]),
     (["--set", "learner.alpha=0"], ["learner.alpha = 0", "(0, 1]"]),
@@ -448,6 +450,20 @@ def test_a_heatmap_of_one_value_everywhere_has_one_colour(tmp_path, monkeypatch)
     assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o")]) == 0
     drawn = np.concatenate([c.reshape(-1, 4) for c in colours["hm.png"]])
     assert len(colours["hm.png"]) == 2 and len(np.unique(drawn, axis=0)) == 1
+
+
+def test_a_heatmap_of_a_share_spans_zero_to_one(tmp_path, monkeypatch):
+    """An indicator metric's heatmap (success: a share of episodes and runs) is coloured on
+    [0, 1] whatever its cells hold; a data-driven scale made an OPCR of 0 everywhere a scale
+    from -0.05 to 0.05 and stretched 0.38-0.45 over the whole colour map."""
+    clims = saved_figures(monkeypatch, lambda fig: [im.get_clim() for ax in fig.axes for im in ax.get_images()])
+    f = tmp_path / "hm.toml"
+    f.write_text('[experiment]\nreplicates = 2\n[env]\nname = "bag_shake"\nmax_actions = 10\n[learner]\n'
+                 'name = "q_lambda"\ngamma = [0.5, 0.9]\n[trial]\nname = "episodic"\nepisodes = 3\n'
+                 '[[figure]]\nname = "hm"\nkind = "heatmap"\nmetric = "success"\nx = "learner.alpha"\n'
+                 'y = "learner.gamma"\n')
+    assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o")]) == 0
+    assert clims["hm.png"] == [(0.0, 1.0)]
 
 
 def test_a_paper_number_for_several_cells_shows_each_cells_colour(tmp_path, monkeypatch):

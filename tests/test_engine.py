@@ -514,6 +514,7 @@ def test_python_callers_get_named_errors_and_order_free_statistics(tmp_path):
     as_text = load_spec(tiny(), overrides=["learner.alpha=[0.05, 0.1]", "learner.gamma=0.8"])
     as_dict = load_spec(tiny(), overrides={"learner.alpha": [0.05, 0.1], "learner.gamma": 0.8})
     assert grid_identity(resolve(as_text)) == grid_identity(resolve(as_dict))
+    assert as_dict.overrides == ["learner.alpha=[0.05, 0.1]", "learner.gamma=0.8"]  # recorded as --set gives them
     with pytest.raises(SpecError, match=r"overrides='learner.alpha=0.1' is one string; give a list"):
         load_spec(tiny(), overrides="learner.alpha=0.1")
     with pytest.raises(SpecError, match=r"learner.gamma = \(0.8, 0.9\) is a tuple; a grid axis is a list, e.g. \[0.8, 0.9\]"):
@@ -577,8 +578,13 @@ def test_paper_rows_say_what_our_number_is_taken_over(tmp_path):
     run_experiment(load_spec(raw), RunOptions(out=out, progress=False))
     over = pd.read_csv(out / "paper_vs_ours.csv")["ours_over"].tolist()
     assert over == ["all 6 episodes", "last 3 of 6 episodes", "within 6 episodes"]
-    assert "| ours over |" in (out / "summary.md").read_text()
+    text = (out / "summary.md").read_text()
+    assert "| ours over |" in text and "not the experiment file's length" not in text
     assert "| last 2 of 6 episodes |" in write_summary(out, last=2, write=False)
+    short = tmp_path / "short"  # runs cut with --set: the verdicts beside the paper are said to say little
+    run_experiment(load_spec(raw, overrides=["trial.episodes=4"]), RunOptions(out=short, progress=False))
+    assert ("**These runs are not the experiment file's length** (`trial.episodes=4`)"
+            in (short / "summary.md").read_text())
 
 
 def test_a_sweep_given_more_values_reuses_the_folders_runs(tmp_path):

@@ -351,6 +351,8 @@ def test_rows_of_one_value_stay_out_of_holm_and_an_empty_side_gives_no_row():
     assert any("compare.b" in u and "gone" in u for u in ctx.unmatched)
     text = markdown(ctx, pd.DataFrame(), pd.DataFrame(), table)
     assert "Holm p (of 1)" in text and "- (nothing to test)" in text
+    row = next(line for line in text.splitlines() if line.startswith("| x vs y | s"))
+    assert "| - | - | - | - (nothing to test) |" in row  # no test's p of 1 beside it
 
 
 def test_a_threshold_comparison_counts_the_runs_that_never_reached_it():

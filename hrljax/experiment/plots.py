@@ -323,7 +323,9 @@ def heatmap(ctx, prs: pd.DataFrame, fig_spec, column: str) -> None:
     values = sub.groupby([c for c in (fig_spec.facet, fig_spec.y, fig_spec.x) if c])[column].mean()
     values = values.where(np.isfinite(values))  # a mean over runs that never reached a threshold: blank
     vmin, vmax = float(values.min()), float(values.max())
-    if vmin == vmax:  # one value everywhere (an OPCR of 0 in every cell): one colour, not a degenerate scale
+    if ctx.metric_info.get(column.rpartition(":")[0], {}).get("indicator"):  # a share of runs or rows: its own
+        vmin, vmax = 0.0, 1.0  # range, so that an OPCR of 0 everywhere is no colour scale from -0.05 to 0.05
+    elif vmin == vmax:  # one value everywhere: one colour, not a degenerate scale
         pad = 0.05 * max(abs(vmin), 1.0)
         vmin, vmax = vmin - pad, vmax + pad
     for ax, facet in zip(axes.flat, facets):

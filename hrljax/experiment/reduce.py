@@ -645,8 +645,14 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                   "threshold, within our IQR). A CI narrows with the number of runs, so beside hundreds of "
                   "runs a paper's number from one robot run is mostly 'outside' even where its claim (the "
                   "direction, the ordering, the rough size) holds; the CIs are percentile-bootstrap ones, "
-                  "which cover a little less than 95 % in cells of few runs (about 90 % at 10), except for a "
-                  "share of runs (a 0-or-1 metric over one row), whose exact binomial interval covers at least 95 %."]
+                  "which cover a little less than 95 % in cells of few runs (about 90 % at 10; with fewer than "
+                  "5 runs they are little more than the runs' range), except for a share of runs (a 0-or-1 "
+                  "metric over one row), whose exact binomial interval covers at least 95 %."]
+        resized = [o for o in rec.get("overrides", []) if o.split("=", 1)[0].strip() in RUN_LENGTH_SETTINGS]
+        if resized:
+            parts += ["", f"**These runs are not the experiment file's length** ({', '.join(f'`{o}`' for o in resized)}): "
+                      "the paper's numbers are of its own runs, so beside ours they compare runs of other "
+                      "lengths, and a verdict above says little."]
     if len(compares):
         parts += ["", "## Significance", ""]
         rows = []
@@ -660,9 +666,11 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
             rows.append([name, stat,
                          f"{fmt(c['mean_a'])} vs {fmt(c['mean_b'])}", paper_ab,
                          _pct(c["improvement_pct"]), _pct(c["paper_improvement_pct"]),
-                         fmt(c["welch_p"]), fmt(c["mwu_p"]),
-                         "-" if not c["paired_n"] else f"{fmt(c['paired_t_p'])} / {fmt(c['wilcoxon_p'])}",
-                         "- (nothing to test)" if c.get("constant") else f"{fmt(c['holm_p'])} ({c['test']})", fmt(c["paper_p"]), f"{c['n_a']} / {c['n_b']}" + (
+                         *(["-", "-", "-"] if c.get("constant") else [  # no test's p of 1 where nothing varies
+                             fmt(c["welch_p"]), fmt(c["mwu_p"]),
+                             "-" if not c["paired_n"] else f"{fmt(c['paired_t_p'])} / {fmt(c['wilcoxon_p'])}"]),
+                         "- (nothing to test)" if c.get("constant") else "-" if _missing(c["holm_p"])
+                         else f"{fmt(c['holm_p'])} ({c['test']})", fmt(c["paper_p"]), f"{c['n_a']} / {c['n_b']}" + (
                              f" ({int(c['paired_n'])} draws)" if c["paired_n"] and c["paired_n"] < c["n_a"] else "")
                          + (f"; never {c['never_a']} / {c['never_b']}" if c.get("never_a") or c.get("never_b") else "")])
         n_holm = int(compares["holm_p"].notna().sum())
@@ -697,6 +705,14 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                   "These select no cell of this grid (a value mistyped in the experiment file, or the grid "
                   "narrowed with --set), so they are not shown: " + "; ".join(ctx.unmatched) + "."]
     return "\n".join(parts) + "\n"
+
+
+def _missing(x) -> bool:
+    return x is None or (isinstance(x, float) and math.isnan(x))
+
+
+# settings whose --set changes how long a run is, against which a paper's number was measured
+RUN_LENGTH_SETTINGS = ("trial.episodes", "trial.laps", "trial.unseen_laps")
 
 
 def write_summary(out: Path, last: int | None = None, write: bool = True) -> str:

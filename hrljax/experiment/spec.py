@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import copy
 import hashlib
+import json
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -289,9 +290,18 @@ def load_spec(name_or_path: str | Path | dict, overrides: list[str] | tuple | di
         raise SpecError(f"overrides={overrides!r} is one string; give a list of them, [{overrides!r}], "
                         "or a dict of values, e.g. {'learner.alpha': 0.1}")
     if isinstance(overrides, dict):
-        set_paths = {set_override(raw, path, value) for path, value in overrides.items()}
+        set_list = [set_override(raw, path, value) for path, value in overrides.items()]
     else:
-        set_paths = {apply_override(raw, item) for item in overrides}
+        set_list = [apply_override(raw, item) for item in overrides]
+    twice = sorted({p for p in set_list if set_list.count(p) > 1})
+    if twice:
+        raise SpecError(f"--set {twice[0]} is given {set_list.count(twice[0])} times; give it once (a list, "
+                        "e.g. [1, 2], makes it a grid axis)")
+    set_paths = set(set_list)
+    for flag, path, value in (("--seeds", "experiment.replicates", replicates), ("--seed", "experiment.seed", seed)):
+        if value is not None and path in set_paths and raw["experiment"][path.split(".")[1]] != value:
+            raise SpecError(f"{flag} {value} and --set {path}={raw['experiment'][path.split('.')[1]]} disagree; "
+                            "give one of them")
 
     unknown = [k for k in raw if k not in SECTIONS]
     if unknown:
@@ -348,7 +358,8 @@ def load_spec(name_or_path: str | Path | dict, overrides: list[str] | tuple | di
         table=table, claims=claims, compares=compares,
         source=source,
         source_sha256=hashlib.sha256(text.encode()).hexdigest(),
-        overrides=list(overrides),
+        overrides=[f"{k}={json.dumps(v)}" for k, v in overrides.items()] if isinstance(overrides, dict)
+        else list(overrides),  # as --set would give them (JSON's scalars and lists are TOML's)
         raw={k: raw[k] for k in ("table", "paper", "compare", "figure") if k in raw},
         figures=figures,
         conditions=_conditions(raw.get("condition", [])),
