@@ -44,7 +44,7 @@
 # 2026-12-20 on one H200: phase 11 194 s, phase 12 392 s, phase 7's second half alone 304 s, phase 8
 # 566 s (cut after the save at 40 000 episodes) + 147 s continuing (benchmarks/records/2026-12-20-h200/).
 set -u
-phase=${1:-1}; seeds=${2:-256}
+phase=${1:-1}; seeds=${2:-256}  # BUDGET_S: phase 13's seconds (less where another phase ran first in the call)
 source benchmarks/gpu_setup.sh
 log="$OUT/log$phase.txt"
 cmdbuf=--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL
@@ -90,7 +90,7 @@ case "$phase" in
    run $((585 - SECONDS)) python3 -m hrljax.cli run itbf_human_kinds --quiet --out gpu_results/itbf_human_kinds ;;
 8) run 585 python3 -m hrljax.cli run dqn_table_exploration --checkpoint-every 5000 --out gpu_results/dqn_table_exploration ;;
 9) run 585 python3 -m hrljax.cli run dqn_table_images --checkpoint-every 5000 --out gpu_results/dqn_table_images ;;
-13) run $((560 - SECONDS)) python3 -m hrljax.cli run dqn_table_images --checkpoint-every 5000 \
+13) run $((${BUDGET_S:-560} - SECONDS)) python3 -m hrljax.cli run dqn_table_images --checkpoint-every 5000 \
       --set 'env.image_size=["84x112","84x84"]' --out gpu_results/dqn_table_images_84 ;;
 6) run 130 python3 benchmarks/bench_mjx.py --runs 1,1000,2000,10000,32000 --repeats 1 --out "$OUT/bench_mjx.json"
    cp "$OUT/bench_mjx.json" /tmp/var/default.json
