@@ -182,7 +182,8 @@ def test_incompatible_results_folder_is_refused(tmp_path):
 
     out = tmp_path / "res"
     run_experiment(load_spec(tiny()), RunOptions(out=out, progress=False))
-    with pytest.raises(ResultsError, match="cannot reuse: it has no cell in common with this run"):
+    with pytest.raises(ResultsError, match=r"cannot reuse: it has no cell in common with this run "
+                                           r"\(learner.alpha 0.1 there, 0.3 here\)"):
         run_experiment(load_spec(tiny(learner__alpha=0.3)), RunOptions(out=out, progress=False))
     run_experiment(load_spec(tiny(learner__alpha=0.3)), RunOptions(out=out, progress=False, fresh=True))
 

@@ -258,4 +258,5 @@ def test_bad_settings_are_named_before_anything_compiles(tmp_path, capsys):
         ("learner.vigilance_lo=0.99", "learner.vigilance_lo = 0.99 is above"),
         ("advisor.p_punish=1.5", "advisor.p_punish must be a number in [0, 1]"),
         ("trial.laps=0", "trial.laps"),
+        ("learner.name=dqn", "trial 'lifelong' needs a learner with IT_bf's hooks"),  # was raised after the header
     ], tmp_path, capsys)

@@ -156,11 +156,29 @@ def extension(old: dict[str, Any], grid: Grid) -> tuple[int, int, int] | str:
     old_keys = {c["cell_id"]: c["key_id"] for c in old.get("cells", [])}
     shared = [c for c in grid.cells if c.cell_id in old_keys]
     if not shared:
-        return "it has no cell in common with this run (another experiment, or other settings)"
+        return "it has no cell in common with this run (" + (_settings_apart(old, grid) or
+                                                               "another experiment, or other settings") + ")"
     if any(old_keys[c.cell_id] != c.key_id for c in shared):
         return (f"its cells drew other random numbers (experiment.pair_over {old.get('pair_over', [])} there, "
                 f"{grid.spec.pair_over} here)")
     return len(shared), len(grid.cells) - len(shared), len(old_keys) - len(shared)
+
+
+def _settings_apart(old: dict[str, Any], grid: Grid, most: int = 3) -> str:
+    """The settings whose values differ between the folder's cells and ``grid``'s, in words:
+    "trial.laps 2 there, 3 here" (empty if none: another experiment's cells, say)."""
+    def values(cells):
+        out: dict[str, set[str]] = {}
+        for settings in cells:
+            for k, v in settings.items():
+                out.setdefault(k, set()).add(json.dumps(v, default=str))
+        return out
+
+    there, here = values(c.get("settings", {}) for c in old.get("cells", [])), values(c.settings for c in grid.cells)
+    apart = [k for k in sorted(set(there) | set(here)) if there.get(k) != here.get(k)]
+    words = [f"{k} {', '.join(sorted(there.get(k, {'-'})))} there, {', '.join(sorted(here.get(k, {'-'})))} here"
+             for k in apart[:most]]
+    return "; ".join(words) + (f"; and {len(apart) - most} more" if len(apart) > most else "")
 
 
 def input_files(grid: Grid) -> list[list[str]]:

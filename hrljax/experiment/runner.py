@@ -514,6 +514,8 @@ def run_experiment(spec: ExperimentSpec | str | Path, opts: RunOptions | None = 
     grid = resolve(spec)
     checkpoint_every = spec.checkpoint_every if opts.checkpoint_every is None else opts.checkpoint_every
     segments = [checkpoint_segments(group, checkpoint_every) for group in grid.groups]  # before anything compiles
+    for group in grid.groups:  # components that cannot work together are named before any output
+        group.trial()
     check_reporting(spec, grid)
     out = Path(opts.out) if opts.out is not None else Path("results") / spec.name
     environment = environment_record()  # the code and machine as the run starts (the tree may change while it runs)
