@@ -248,6 +248,7 @@ def test_the_experiment_runs_end_to_end_from_the_command_line(tmp_path, monkeypa
              "trial.laps=1", "trial.unseen_laps=1", "learner.beta1=[0.05, 0.1]"]
     text = cli_run_small("itbf_wall_following", out, small)
     assert "laps in the hall before it performs without errors" in text and "| 7.00 |" in text
+    assert "| laps to clean_lap |" in text  # a lap is the row here, not an episode
     for name in ("trajectory.png", "punishments_per_lap.png", "predicted_tbf.png"):
         assert (out / name).stat().st_size > 10_000, name
     assert "learner.beta1=0.05, replicate 0; cell 0, the first of the 2 cells it selects" in titles["trajectory.png"]

@@ -118,13 +118,18 @@ class Context:
         "n blocks of B episodes"."""
         settings = self.cells[0]["settings"] if self.cells else {}
         block = int(settings.get("trial.block", 1) or 1)
-        unit = self.trial_row() if block == 1 else "block"
+        unit = self.row_unit()
         rest = "" if block == 1 else f" of {block} episodes"
         if n is None:
             return f"{unit}{rest}"
         trial = self._trial_class()
         note = trial.rows_note(settings, n) if trial is not None else ""
         return f"{n:,} {unit}{'s' if n != 1 else ''}{rest}{note}"
+
+    def row_unit(self) -> str:
+        """One row of runs.parquet in a word: "episode", "lap" or "block" (of episodes)."""
+        settings = self.cells[0]["settings"] if self.cells else {}
+        return self.trial_row() if int(settings.get("trial.block", 1) or 1) == 1 else "block"
 
     def trial_row(self) -> str:
         """What one row of the trial's metrics is (``Trial.row``: an episode, a lap)."""
@@ -612,7 +617,7 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
     for r in ratios:  # both windows, as for metrics: a ratio over the last rows alone may be undefined
         header += [f"{r}, all", f"{r}, last {last}"]
     thresholds = [t for t in ctx.table.thresholds if f"{t.name}:median" in cells]
-    header += [f"episodes to {t.name}" for t in thresholds]
+    header += [f"{ctx.row_unit()}s to {t.name}" for t in thresholds]  # episodes, laps (IT_bf) or blocks
     rows = []
     for _, r in cells.iterrows():
         row = [str(int(r["cell"])), *[_label(r.get(c)) for c in ctx.columns],
