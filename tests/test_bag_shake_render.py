@@ -65,3 +65,19 @@ def test_png_without_gl(tmp_path, traced):
     assert used == "matplotlib"
     data = path.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+
+
+def test_the_frames_look_across_the_gripper_s_main_motion(traced):
+    """Y shaking is drawn from the side camera (looking along X), X shaking from the front one
+    (looking along Y): from the side a policy that shakes along X, the knot turned to 90 deg,
+    showed frames without motion."""
+    import mujoco
+
+    from hrljax.envs.bag_shake.render import VIEWS, view_axis
+
+    trace, _, _ = traced
+    assert view_axis(trace) == 1 and VIEWS[1][0] == "side"
+    along_x = {"grip_pos": trace["grip_pos"][:, [1, 0, 2]]}  # the same course turned onto X
+    assert view_axis(along_x) == 0 and VIEWS[0][0] == "front"
+    for camera, _ in VIEWS.values():
+        assert mujoco.mj_name2id(ENV.mj_model, mujoco.mjtObj.mjOBJ_CAMERA, camera) >= 0, camera

@@ -42,6 +42,8 @@
   <worldbody>
     <light pos="0.3 -0.3 1.5" dir="-0.2 0.2 -1"/>
     <camera name="side" pos="0.85 0 0.36" xyaxes="0 1 0 -0.15 0 1" fovy="50"/>
+    <!-- looking along Y, for trajectories that shake along X (a knot turned towards X) -->
+    <camera name="front" pos="0 -0.85 0.36" xyaxes="1 0 0 0 0.15 1" fovy="50"/>
     <!-- the table top is the scale's platform: the objects' contact forces on it are its reading -->
     <geom name="table" type="plane" size="0.4 0.4 0.01" material="table"/>
 

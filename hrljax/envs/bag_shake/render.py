@@ -81,7 +81,18 @@ def simulate_actions(env, params, actions, noise=None, key=None, steps=None):
     return trace, states, taken
 
 
-def _frames_mujoco(env, params, qpos_frames, width, height):
+# the view across the gripper's main horizontal motion: camera, world axis drawn left to right
+VIEWS = {1: ("side", "looking along X"), 0: ("front", "looking along Y")}
+
+
+def view_axis(trace) -> int:
+    """The horizontal axis the gripper travels most along (0: X, 1: Y; Y on a tie), so that
+    the frames look across it: from the side a policy that shakes along X shows no motion."""
+    travel = np.abs(np.diff(trace["grip_pos"][:, :2], axis=0)).sum(axis=0)
+    return 0 if travel[0] > travel[1] else 1
+
+
+def _frames_mujoco(env, params, qpos_frames, width, height, camera="side"):
     import copy
 
     from hrljax.core.gl import choose_mujoco_gl
@@ -99,23 +110,24 @@ def _frames_mujoco(env, params, qpos_frames, width, height):
     for qpos in qpos_frames:
         d.qpos[:] = qpos
         mujoco.mj_forward(m, d)
-        renderer.update_scene(d, camera="side")
+        renderer.update_scene(d, camera=camera)
         images.append(renderer.render().copy())
     renderer.close()
     return images
 
 
-def _draw_side(ax, trace, i, params, n_obj):
-    """Side view (Y horizontal, Z up) of physics step ``i``."""
+def _draw_side(ax, trace, i, params, n_obj, axis=1):
+    """Side view (world ``axis``, Y or X, horizontal; Z up) of physics step ``i``."""
     height = float(params["drop_height_m"])
     grip = trace["grip_pos"][i] + np.array([0.0, 0.0, height])
     knot_pos = trace["knot_pos"][i]
     obj = trace["obj_pos"][i]
+    h = axis
     ax.axhline(0.0, color="saddlebrown", lw=3)
-    ax.plot([grip[1] - 0.03, grip[1] + 0.03], [grip[2] + 0.01, grip[2] + 0.01], color="k", lw=6)
-    ax.plot([grip[1], knot_pos[1]], [grip[2], knot_pos[2]], color="lightsteelblue", lw=10, alpha=0.7)
-    ax.plot(knot_pos[1], knot_pos[2], "s", color="royalblue", ms=7)
-    ax.plot(obj[:, 1], obj[:, 2], "o", color="dimgray", ms=4)
+    ax.plot([grip[h] - 0.03, grip[h] + 0.03], [grip[2] + 0.01, grip[2] + 0.01], color="k", lw=6)
+    ax.plot([grip[h], knot_pos[h]], [grip[2], knot_pos[2]], color="lightsteelblue", lw=10, alpha=0.7)
+    ax.plot(knot_pos[h], knot_pos[2], "s", color="royalblue", ms=7)
+    ax.plot(obj[:, h], obj[:, 2], "o", color="dimgray", ms=4)
     ax.set_xlim(-0.35, 0.35)
     ax.set_ylim(-0.02, height + 0.15)
     ax.set_aspect("equal")
@@ -138,9 +150,11 @@ def render_png(path, env, params, actions, noise=None, key=None, frames=6, how="
     n_physics = len(trace["time_s"])
     picks = np.linspace(0, n_physics - 1, frames).astype(int)
     images, used = None, "matplotlib"
+    axis = view_axis(trace)
+    camera, looking = VIEWS[axis]
     if how in ("auto", "mujoco"):
         try:
-            images = _frames_mujoco(env, params, trace["qpos"][picks], width, height)
+            images = _frames_mujoco(env, params, trace["qpos"][picks], width, height, camera)
             used = f"mujoco ({os.environ.get('MUJOCO_GL', 'default GL')})"
         except Exception as err:  # no GL context here: fall back, or fail if asked for mujoco
             if how == "mujoco":
@@ -156,13 +170,13 @@ def render_png(path, env, params, actions, noise=None, key=None, frames=6, how="
             ax.set_yticks([])
             ax.set_title(f"t = {trace['time_s'][i]:.2f} s", fontsize=8)
         else:
-            _draw_side(ax, trace, i, params, n_obj)
+            _draw_side(ax, trace, i, params, n_obj, axis)
     ax = fig.add_subplot(grid_spec[1, :])
     t = trace["time_s"]
     ax.plot(t, trace["grip_pos"][:, 0] * 1e3, label="gripper X (mm)")  # the knot turned in the plane: X moves
     ax.plot(t, trace["grip_pos"][:, 1] * 1e3, label="gripper Y (mm)")
     ax.plot(t, trace["grip_pos"][:, 2] * 1e3, label="gripper Z (mm)")
-    ax.plot(t, (trace["knot_pos"][:, 1]) * 1e3, label="knot Y (mm)", ls="--")
+    ax.plot(t, (trace["knot_pos"][:, axis]) * 1e3, label=f"knot {'XY'[axis]} (mm)", ls="--")
     ax.plot(t, trace["slip_mm"] * 10, label="knot slip (x10 mm)")
     ax.plot(t, trace["obj_pos"][:, :, 2].mean(axis=1) * 1e3, label="objects' mean height (mm)")
     opened = [s for s in states if bool(s.opened)]
@@ -171,8 +185,8 @@ def render_png(path, env, params, actions, noise=None, key=None, frames=6, how="
     ax.set_xlabel("time (s)")
     ax.legend(fontsize=7, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.22))  # below: clear of the curves
     names = ",".join(grid.NAMES[a] for a in actions)
-    key = ("frames from the side (looking along X): grey gripper, white bag, blue knot, steel objects, "
-           "tan table (the scale)" if images is not None else "")
+    key = (f"frames {looking}, across the gripper's main motion: grey gripper, white bag, blue knot, "
+           "steel objects, tan table (the scale)" if images is not None else f"side view {looking}")
     fig.suptitle(f"{title + chr(10) if title else ''}bag_shake, MJX backend; drawn by {used}; actions {names}"
                  + (f"\n{key}" if key else ""), fontsize=9)
     fig.tight_layout()
