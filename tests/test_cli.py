@@ -119,6 +119,17 @@ def test_ctrl_c_says_how_many_runs_are_saved(tmp_path, monkeypatch, capsys):
     assert "rerun the same command without --fresh (which would delete them)" in capsys.readouterr().err
 
 
+def test_the_recorded_command_can_be_pasted_back():
+    """meta.json's command: 'python -m hrljax.cli' recorded the path of cli.py, and a grid value
+    lost its quotes ('--set learner.alpha=[0.1, 0.2]' as two words)."""
+    from hrljax.experiment.runner import command_line
+
+    assert (command_line(["/tmp/clone/hrljax/cli.py", "run", "x", "--set", "learner.alpha=[0.1, 0.2]"])
+            == "hrljax run x --set 'learner.alpha=[0.1, 0.2]'")
+    assert command_line(["/venv/bin/hrljax", "table", "results/x"]) == "hrljax table results/x"
+    assert command_line(["run_sweep.py", "--fast"]) == "run_sweep.py --fast"  # a script of one's own
+
+
 def test_a_run_stopped_midway_leaves_no_tables_of_an_earlier_state(tmp_path, monkeypatch, capsys):
     """Runs added to a folder, then the run stopped before its tables: the folder's old tables
     (of fewer runs) are gone rather than read as this folder's, ``hrljax table`` writes those

@@ -585,11 +585,23 @@ def session_meta(spec: ExperimentSpec, grid: Grid, environment: dict, result: Ru
     meta.update({
         "experiment": spec.name, "source": spec.source, "source_sha256": spec.source_sha256,
         "overrides": spec.overrides, "seed": spec.seed, "replicates": spec.replicates,
-        "cells": len(grid.cells), "runs": grid.n_runs, "command": " ".join(sys.argv),
+        "cells": len(grid.cells), "runs": grid.n_runs, "command": command_line(sys.argv),
         "wall_s": time.time() - started, "groups": [t.record() for t in result.timings],
         "skipped_runs": result.skipped_runs, "nonfinite_runs": result.nonfinite_runs,
     })
     return meta
+
+
+def command_line(argv: list[str]) -> str:
+    """The command that made a folder, as one can paste it back: ``hrljax run ...`` for the CLI
+    however it was started (``python -m hrljax.cli`` gives the path of cli.py), each argument
+    quoted for a shell (``--set 'learner.alpha=[0.1, 0.2]'``)."""
+    import shlex
+
+    name = Path(argv[0]).name if argv else ""
+    if name in ("hrljax", "cli.py", "__main__.py"):
+        return shlex.join(["hrljax", *argv[1:]])
+    return shlex.join(argv)
 
 
 def check_reporting(spec: ExperimentSpec, grid: Grid) -> None:
