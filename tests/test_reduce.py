@@ -374,3 +374,22 @@ def test_a_threshold_comparison_counts_the_runs_that_never_reached_it():
     row = compare_table(ctx, prs).iloc[0]
     assert (row["never_a"], row["never_b"], row["mean_a"]) == (6, 0, 301.0)
     assert "6 / 6; never 6 / 0" in markdown(ctx, pd.DataFrame(), pd.DataFrame(), compare_table(ctx, prs))
+
+
+def test_unseen_laps_are_shaded_for_every_cell_of_a_laps_grid():
+    """A grid over trial.laps moves IT_bf's unseen lap: the figures shaded the first cell's
+    only (lap 2 for laps=1, so the laps=2 cells' unseen lap 3 read as training)."""
+    from pathlib import Path
+
+    from hrljax.experiment.reduce import Context
+    from hrljax.experiment.spec import TableSpec
+
+    def record(laps):
+        cells = [{"index": i, "label": {"trial.laps": n}, "settings": {"trial.laps": n, "trial.unseen_laps": 1}}
+                 for i, n in enumerate(laps)]
+        return {"components": {"trial": {"name": "lifelong"}}, "cells": cells, "columns": ["trial.laps"]}
+
+    one = Context(Path("."), record([2, 2]), TableSpec(None, 1, [], []), [], [], [])
+    assert one.row_spans() == [(2.5, 3.5, "unseen map")]
+    grid = Context(Path("."), record([1, 2, 1]), TableSpec(None, 1, [], []), [], [], [])
+    assert grid.row_spans() == [(1.5, 2.5, "unseen map (cells 0, 2)"), (2.5, 3.5, "unseen map (cell 1)")]

@@ -137,9 +137,21 @@ class Context:
         return trial.row if trial is not None else "episode"
 
     def row_spans(self) -> list[tuple[float, float, str]]:
-        """The stretches of rows figures shade (``Trial.row_spans`` of the first cell)."""
+        """The stretches of rows figures shade (``Trial.row_spans``): every cell's, each named
+        once; where cells differ (a grid over ``trial.laps`` moves the unseen laps), a span
+        that only some cells have says which in its label."""
         trial = self._trial_class()
-        return trial.row_spans(self.cells[0]["settings"]) if trial is not None and self.cells else []
+        if trial is None or not self.cells:
+            return []
+        per_cell = [tuple(trial.row_spans(c["settings"])) for c in self.cells]
+        if len(set(per_cell)) == 1:
+            return list(per_cell[0])
+        out = []
+        for span in dict.fromkeys(s for spans in per_cell for s in spans):
+            having = [c["index"] for c, spans in zip(self.cells, per_cell) if span in spans]
+            out.append((span[0], span[1], f"{span[2]} (cell{'s' if len(having) > 1 else ''} "
+                                          f"{', '.join(map(str, having))})"))
+        return out
 
     def _trial_class(self):
         from hrljax.core import registry
