@@ -646,7 +646,8 @@ def agent_steps(trial, metrics: dict[str, Any]) -> float:
     that stores blocks of episodes holds the mean over its episodes); 0 without one."""
     if "steps" not in metrics:
         return 0.0
-    return trial.episodes_per_row * float(np.sum(np.asarray(metrics["steps"]), dtype=np.float64))
+    total = trial.episodes_per_row * float(np.sum(np.asarray(metrics["steps"]), dtype=np.float64))
+    return float(round(total))  # a count: a block's float32 mean times its size is off by rounding
 
 
 def bench_program(spec: ExperimentSpec, runs: int, repeats: int = 1) -> dict[str, Any]:
