@@ -229,6 +229,8 @@ class Trial(Component, abc.ABC):
     # the runner can save runs in progress (``experiment.checkpoint_every``; EpisodicTrial)
     segments: ClassVar = None
     row: ClassVar[str] = "episode"  # what one row of its metrics is, for figures' axes ("lap": LifelongTrial)
+    # its settings that set how long a run is (against which a paper's number was measured)
+    length_settings: ClassVar[tuple[str, ...]] = ()
 
     @classmethod
     def row_spans(cls, settings: Mapping[str, Any]) -> list[tuple[float, float, str]]:

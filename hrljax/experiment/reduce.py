@@ -136,6 +136,11 @@ class Context:
         trial = self._trial_class()
         return trial.row if trial is not None else "episode"
 
+    def length_settings(self) -> set[str]:
+        """The settings that set how long a run is (``Trial.length_settings``: ``trial.episodes``)."""
+        trial = self._trial_class()
+        return {f"trial.{s}" for s in trial.length_settings} if trial is not None else set()
+
     def row_spans(self) -> list[tuple[float, float, str]]:
         """The stretches of rows figures shade (``Trial.row_spans``): every cell's, each named
         once; where cells differ (a grid over ``trial.laps`` moves the unseen laps), a span
@@ -282,15 +287,18 @@ def per_run_stats(ctx: Context, runs: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for cell_index, block in runs.groupby("cell", sort=True):
         metric_cols = [m for m in ctx.metric_info if m in runs.columns and m in metrics_of[group_of[cell_index]]]
-        block = block.sort_values(["replicate", "episode"], kind="stable")
-        reps = block["replicate"].to_numpy()
-        episodes = block["episode"].to_numpy()
+        reps, episodes = block["replicate"].to_numpy(), block["episode"].to_numpy()
+        if not np.all((np.diff(reps) > 0) | ((np.diff(reps) == 0) & (np.diff(episodes) > 0))):  # Context.runs() is sorted
+            block = block.sort_values(["replicate", "episode"], kind="stable")
+            reps, episodes = block["replicate"].to_numpy(), block["episode"].to_numpy()
         n_ep = int(episodes.max())
-        per_run = block.groupby("replicate").size()
-        if len(block) != n_ep * len(per_run) or not (episodes.reshape(-1, n_ep) == np.arange(1, n_ep + 1)).all():
-            short = per_run[per_run != n_ep]
+        whole = len(block) % n_ep == 0 and (episodes.reshape(-1, n_ep) == np.arange(1, n_ep + 1)).all() and (
+            reps.reshape(-1, n_ep) == reps.reshape(-1, n_ep)[:, :1]).all()
+        if not whole:
+            rows = block.groupby("replicate").size()
+            short = rows[rows != n_ep]
             raise ResultsError(f"per_run_stats: the runs of cell {cell_index} do not all have rows 1 to {n_ep}"
-                               f" ({ctx.row_label()}s; replicate {short.index[0] if len(short) else per_run.index[0]}"
+                               f" ({ctx.row_label()}s; replicate {short.index[0] if len(short) else rows.index[0]}"
                                f" has {short.iloc[0] if len(short) else 'another set'}): pass whole runs, e.g. "
                                "Context.runs() filtered by cell or replicate, not by episode")
         run_reps = reps.reshape(-1, n_ep)[:, 0]
@@ -545,12 +553,17 @@ def _censored(prs: pd.DataFrame, cells: list[int], col: str, finite_only: bool =
     return np.where(np.isposinf(x), past_end, x)
 
 
+def _missing(x) -> bool:
+    """None or NaN: a cell of a table with nothing to show."""
+    return x is None or (isinstance(x, float) and math.isnan(x))
+
+
 def _pct(x) -> str:
-    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{fmt(x)} %"
+    return "-" if _missing(x) else f"{fmt(x)} %"
 
 
 def _label(v) -> str:
-    if v is None or (isinstance(v, float) and math.isnan(v)):
+    if _missing(v):
         return "-"
     if isinstance(v, (bool, np.bool_)):
         return "true" if v else "false"
@@ -652,7 +665,7 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
         rows = []
         for _, c in claims.iterrows():
             inside = c["paper_inside_interval"]
-            verdict = "-" if inside is None or (isinstance(inside, float) and math.isnan(inside)) else (
+            verdict = "-" if _missing(inside) else (
                 "inside" if inside else "outside")
             rows.append([c["claim"], c["where"], fmt(c["paper"]), f"{fmt_ci(c['ours'], c['lo'], c['hi'])} {c['ours_is']}",
                          c["ours_over"], str(c["runs"]), verdict, c["source"]])
@@ -665,7 +678,7 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                   "which cover a little less than 95 % in cells of few runs (about 90 % at 10; with fewer than "
                   "5 runs they are little more than the runs' range), except for a share of runs (a 0-or-1 "
                   "metric over one row), whose exact binomial interval covers at least 95 %."]
-        resized = [o for o in rec.get("overrides", []) if o.split("=", 1)[0].strip() in RUN_LENGTH_SETTINGS]
+        resized = [o for o in rec.get("overrides", []) if o.split("=", 1)[0].strip() in ctx.length_settings()]
         if resized:
             parts += ["", f"**These runs are not the experiment file's length** ({', '.join(f'`{o}`' for o in resized)}): "
                       "the paper's numbers are of its own runs, so beside ours they compare runs of other "
@@ -722,14 +735,6 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                   "These select no cell of this grid (a value mistyped in the experiment file, or the grid "
                   "narrowed with --set), so they are not shown: " + "; ".join(ctx.unmatched) + "."]
     return "\n".join(parts) + "\n"
-
-
-def _missing(x) -> bool:
-    return x is None or (isinstance(x, float) and math.isnan(x))
-
-
-# settings whose --set changes how long a run is, against which a paper's number was measured
-RUN_LENGTH_SETTINGS = ("trial.episodes", "trial.laps", "trial.unseen_laps")
 
 
 def write_summary(out: Path, last: int | None = None, write: bool = True) -> str:

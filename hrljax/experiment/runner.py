@@ -673,6 +673,6 @@ def bench_program(spec: ExperimentSpec, runs: int, repeats: int = 1) -> dict[str
         out = program.compiled(*dev_inputs)
         jax.block_until_ready(out)
         times.append(time.perf_counter() - t0)
-        steps = agent_steps(group.build()["trial"], {k: v[:runs] for k, v in out.items()})
+        steps = agent_steps(group.classes["trial"].build(group.static["trial"]), {k: v[:runs] for k, v in out.items()})
     return {"runs": runs, "compile_s": compile_s, "run_s": min(times), "run_s_all": times,
             "agent_steps": steps, "memory_bytes": compiled_bytes(program.compiled)}

@@ -298,9 +298,9 @@ def load_spec(name_or_path: str | Path | dict, overrides: list[str] | tuple | di
         raise SpecError(f"--set {twice[0]} is given {set_list.count(twice[0])} times; give it once (a list, "
                         "e.g. [1, 2], makes it a grid axis)")
     set_paths = set(set_list)
-    for flag, path, value in (("--seeds", "experiment.replicates", replicates), ("--seed", "experiment.seed", seed)):
-        if value is not None and path in set_paths and raw["experiment"][path.split(".")[1]] != value:
-            raise SpecError(f"{flag} {value} and --set {path}={raw['experiment'][path.split('.')[1]]} disagree; "
+    for flag, key, value in (("--seeds", "replicates", replicates), ("--seed", "seed", seed)):
+        if value is not None and f"experiment.{key}" in set_paths and raw["experiment"][key] != value:
+            raise SpecError(f"{flag} {value} and --set experiment.{key}={raw['experiment'][key]} disagree; "
                             "give one of them")
 
     unknown = [k for k in raw if k not in SECTIONS]

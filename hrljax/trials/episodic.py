@@ -63,6 +63,7 @@ PROBE_METRICS = (
 @register
 class EpisodicTrial(Trial):
     name = "episodic"
+    length_settings = ("episodes",)
     schema = Schema((
         Int("episodes", 50, lo=1, hi=1_000_000, static=True, source="CQ paper Sec. 4.4 (the default)",
             doc="learning episodes per run (default: the bag-shaking papers' M = 50; the table-balancing "

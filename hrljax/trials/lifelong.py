@@ -99,6 +99,7 @@ class Carry(NamedTuple):
 class LifelongTrial(Trial):
     name = "lifelong"
     row = "lap"
+    length_settings = ("laps", "unseen_laps")
     uses_advisor = True
     traces = True
     schema = Schema((

@@ -80,6 +80,7 @@ LEARNER_HOOKS = ("greedy_act", "resolve", "advise_update", "shaped_reward")
 @register
 class MintTrial(Trial):
     name = "mint"
+    length_settings = ("episodes",)
     uses_advisor = True
     schema = Schema((
         Int("episodes", 200, lo=1, hi=1_000_000, static=True, source="assumption",

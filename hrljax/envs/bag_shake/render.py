@@ -122,12 +122,11 @@ def _draw_side(ax, trace, i, params, n_obj, axis=1):
     grip = trace["grip_pos"][i] + np.array([0.0, 0.0, height])
     knot_pos = trace["knot_pos"][i]
     obj = trace["obj_pos"][i]
-    h = axis
     ax.axhline(0.0, color="saddlebrown", lw=3)
-    ax.plot([grip[h] - 0.03, grip[h] + 0.03], [grip[2] + 0.01, grip[2] + 0.01], color="k", lw=6)
-    ax.plot([grip[h], knot_pos[h]], [grip[2], knot_pos[2]], color="lightsteelblue", lw=10, alpha=0.7)
-    ax.plot(knot_pos[h], knot_pos[2], "s", color="royalblue", ms=7)
-    ax.plot(obj[:, h], obj[:, 2], "o", color="dimgray", ms=4)
+    ax.plot([grip[axis] - 0.03, grip[axis] + 0.03], [grip[2] + 0.01, grip[2] + 0.01], color="k", lw=6)
+    ax.plot([grip[axis], knot_pos[axis]], [grip[2], knot_pos[2]], color="lightsteelblue", lw=10, alpha=0.7)
+    ax.plot(knot_pos[axis], knot_pos[2], "s", color="royalblue", ms=7)
+    ax.plot(obj[:, axis], obj[:, 2], "o", color="dimgray", ms=4)
     ax.set_xlim(-0.35, 0.35)
     ax.set_ylim(-0.02, height + 0.15)
     ax.set_aspect("equal")
