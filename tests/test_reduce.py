@@ -393,3 +393,6 @@ def test_unseen_laps_are_shaded_for_every_cell_of_a_laps_grid():
     assert one.row_spans() == [(2.5, 3.5, "unseen map")]
     grid = Context(Path("."), record([1, 2, 1]), TableSpec(None, 1, [], []), [], [], [])
     assert grid.row_spans() == [(1.5, 2.5, "unseen map (cells 0, 2)"), (2.5, 3.5, "unseen map (cell 1)")]
+    # and a paper row of the laps=2 cell names its own laps ("3 laps" had no note: the first cell's)
+    assert grid.row_label(3, grid.cells[1]["settings"]) == "3 laps (2 training, 1 unseen)"
+    assert grid.row_label(2) == "2 laps (1 training, 1 unseen)"

@@ -112,11 +112,13 @@ class Context:
     def metric_info(self) -> dict[str, dict[str, Any]]:
         return {m["name"]: m for m in self.record["metrics"]}
 
-    def row_label(self, n: int | None = None) -> str:
+    def row_label(self, n: int | None = None, settings: dict[str, Any] | None = None) -> str:
         """What a row of runs.parquet is: an episode, or a block of them (``trial.block``, read
         from the first cell: a grid that varies it mixes both); with ``n``, "n episodes" or
-        "n blocks of B episodes"."""
-        settings = self.cells[0]["settings"] if self.cells else {}
+        "n blocks of B episodes", with the trial's note on those rows for the cell whose
+        ``settings`` are given (IT_bf: "3 laps (2 training, 1 unseen)"; default the first)."""
+        if settings is None:
+            settings = self.cells[0]["settings"] if self.cells else {}
         block = int(settings.get("trial.block", 1) or 1)
         unit = self.row_unit()
         rest = "" if block == 1 else f" of {block} episodes"
@@ -408,11 +410,13 @@ def _window_text(ctx: Context, sub: pd.DataFrame, claim: Claim) -> str:
     if not len(sub) or "n_episodes" not in sub:
         return "-"
     n = int(sub["n_episodes"].max())
+    settings = {c["index"]: c["settings"] for c in ctx.cells}.get(int(sub["cell"].iloc[0]))
+    rows = ctx.row_label(n, settings)
     if stat_column(ctx, claim.stat, claim.window) == claim.stat:  # episodes to a threshold
-        return f"within {ctx.row_label(n)}"
+        return f"within {rows}"
     if claim.window == "last":
-        return f"last {min(ctx.table.last, n)} of {ctx.row_label(n)}"
-    return f"all {ctx.row_label(n)}"
+        return f"last {min(ctx.table.last, n)} of {rows}"
+    return f"all {rows}"
 
 
 def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
