@@ -580,12 +580,14 @@ def test_paper_rows_say_what_our_number_is_taken_over(tmp_path):
     over = pd.read_csv(out / "paper_vs_ours.csv")["ours_over"].tolist()
     assert over == ["all 6 episodes", "last 3 of 6 episodes", "within 6 episodes"]
     text = (out / "summary.md").read_text()
-    assert "| ours over |" in text and "not the experiment file's length" not in text
+    assert "| ours over |" in text and "not the experiment file's length" not in text and "is more than" not in text
     assert "| last 2 of 6 episodes |" in write_summary(out, last=2, write=False)
-    short = tmp_path / "short"  # runs cut with --set: the verdicts beside the paper are said to say little
-    run_experiment(load_spec(raw, overrides=["trial.episodes=4"]), RunOptions(out=short, progress=False))
-    assert ("**These runs are not the experiment file's length** (`trial.episodes=4`)"
-            in (short / "summary.md").read_text())
+    short = tmp_path / "short"  # runs cut with --set: the verdicts beside the paper are said to say little,
+    run_experiment(load_spec(raw, overrides=["trial.episodes=2"]), RunOptions(out=short, progress=False))
+    text = (short / "summary.md").read_text()  # and the 'last 3' window, longer than the runs, is said to be all of them
+    assert "**These runs are not the experiment file's length** (`trial.episodes=2`)" in text
+    assert "`table.last = 3` is more than the 2 episodes each run has: the 'last 2' columns are over all" in text
+    assert pd.read_csv(short / "paper_vs_ours.csv")["ours_over"].tolist()[1] == "last 2 of 2 episodes"
 
 
 def test_a_sweep_given_more_values_reuses_the_folders_runs(tmp_path):

@@ -611,7 +611,10 @@ def _md_table(header: list[str], rows: list[list[str]]) -> str:
     return "\n".join(lines)
 
 
-def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: pd.DataFrame) -> str:
+def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: pd.DataFrame,
+             asked_last: int | None = None) -> str:
+    """The summary's text. ``asked_last``: the experiment's ``table.last`` where it was more
+    than the runs' rows and ``ctx.table.last`` was lowered to them (said under the header)."""
     rec = ctx.record
     last = ctx.table.last
     parts = [f"# {rec['name']}: {rec.get('title', '')}".rstrip(": "), ""]
@@ -622,6 +625,10 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                  f"Means over runs with 95 % CIs (percentile bootstrap; exact binomial for a share of runs, a 0-or-1 "
                  f"metric such as success or OPCR over one row; normal-theory for cells of more than {stats.BOOTSTRAP_MAX_N:,} runs); 'last {last}' is the mean over each run's "
                  f"last {ctx.row_label(last)}; episodes-to-threshold columns are median [IQR] (share of runs reaching it).")
+    if asked_last is not None and asked_last > last:
+        parts += ["", f"The experiment's `table.last = {asked_last}` is more than the {ctx.row_label(last)} each run "
+                  f"has: the 'last {last}' columns are over all of them (the same as 'all'); "
+                  f"`hrljax table DIR --last N` reads a shorter window."]
     if len(cells) and "runs" in cells:
         flagged = int(cells["flagged"].sum()) if "flagged" in cells else 0  # non-finite runs are done too
         done, wanted = int(cells["runs"].sum()) + flagged, len(ctx.cells) * int(rec["replicates"])
@@ -758,7 +765,8 @@ def write_summary(out: Path, last: int | None = None, write: bool = True) -> str
             raise SpecError(f"--last {last}: must be between 1 and {rows}, the {ctx.row_label(rows)} "
                             f"each run of {out} has")
         ctx.table.last = last
-    elif len(runs):  # runs shorter than the window (a tiny --set trial.episodes): say what is averaged
+    asked_last = ctx.table.last
+    if last is None and len(runs):  # runs shorter than the window (a tiny --set trial.episodes): said in the text
         ctx.table.last = min(ctx.table.last, int(runs["episode"].max()))
     prs = per_run_stats(ctx, runs)
     cells = cell_table(ctx, prs)
@@ -766,7 +774,7 @@ def write_summary(out: Path, last: int | None = None, write: bool = True) -> str
     compares = compare_table(ctx, prs)
     empty = {fig.name for fig in ctx.figures  # a figure selecting nothing is named in the summary, not drawn
              if fig.where and not ctx.select(fig.where, f"figure '{fig.name}'")}
-    text = markdown(ctx, cells, claims, compares)
+    text = markdown(ctx, cells, claims, compares, asked_last)
     if not write:
         return text
     cells.to_csv(ctx.out / "summary.csv", index=False)
