@@ -41,7 +41,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--seeds", type=int, default=None, metavar="N", help="replicates per grid cell")
     r.add_argument("--seed", type=int, default=None, metavar="S", help="experiment seed")
     r.add_argument("--set", action="append", default=[], metavar="SECTION.SETTING=VALUE",
-                   help="override a setting; a list value (e.g. [0.1,0.2]) makes it a grid axis")
+                   help="override a setting; a list value (e.g. [0.1,0.2]) makes it a grid axis; "
+                        "condition=NAME (or a list of names) runs only those [[condition]] entries")
     r.add_argument("--out", type=Path, default=None, metavar="DIR", help="results folder (default results/<name>)")
     r.add_argument("--chunk-size", type=int, default=None, metavar="N", help="runs per compiled call")
     r.add_argument("--max-memory", default=None, metavar="SIZE", help="memory budget per device, e.g. 8GB")

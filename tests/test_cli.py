@@ -339,6 +339,36 @@ def test_a_set_that_conditions_also_set_is_refused(capsys):
     assert main(["show", "mint_kitchen_advice", "--set", "advisor.p_feedback=0.5"]) == 0  # no condition sets it
 
 
+def test_set_condition_runs_only_the_named_conditions_and_their_runs_are_reused(tmp_path, capsys):
+    """--set condition=NAME runs that [[condition]] alone (each run keeps its key), so a later
+    run of two conditions into the same folder reuses its runs and computes only the other's;
+    a name the file does not define, or a value that is no name, is refused with its names."""
+    import pandas as pd
+
+    from hrljax.experiment.runner import RunOptions, run_experiment
+    from hrljax.experiment.spec import load_spec
+
+    out, small = tmp_path / "mint", {"trial.episodes": 3, "trial.eval_policy": "shared"}
+    one = run_experiment(load_spec("mint_kitchen_advice", {**small, "condition": "rejection only"}, replicates=2),
+                         RunOptions(out=out, progress=False))
+    assert (one.skipped_runs, sum(t.runs for t in one.timings)) == (0, 2)
+    first = pd.read_parquet(out / "runs.parquet")
+    two = run_experiment(load_spec("mint_kitchen_advice", {**small, "condition": ["no input", "rejection only"]},
+                                   replicates=2), RunOptions(out=out, progress=False))
+    assert (two.skipped_runs, sum(t.runs for t in two.timings)) == (2, 2)
+    assert pd.read_csv(out / "summary.csv")["condition"].tolist() == ["no input", "rejection only"]  # the file's order
+    again = pd.read_parquet(out / "runs.parquet")
+    again = again[again["cell_id"].isin(first["cell_id"])].sort_values(["replicate", "episode"], ignore_index=True)
+    pd.testing.assert_frame_equal(again[first.columns], first.sort_values(["replicate", "episode"], ignore_index=True))
+    for value, words in (("rejection", ["no condition is named 'rejection'", "did you mean 'rejection only'"]),
+                         ("[1]", ["give a condition's name or a list of them", "its conditions: no input, rejection only"])):
+        assert main(["show", "mint_kitchen_advice", "--set", f"condition={value}"]) == 2
+        err = capsys.readouterr().err
+        assert all(w in err for w in words), err
+    assert main(["show", "q_lambda_bag_shake", "--set", "condition=x"]) == 2
+    assert "this experiment has no [[condition]] entries" in capsys.readouterr().err
+
+
 def test_a_selection_naming_a_value_no_run_takes_is_refused_before_running(tmp_path, capsys):
     """A mistyped condition in [[paper]] or [[compare]] was found only after every run (its
     row left out); now show and run refuse it. An axis narrowed with --set still leaves

@@ -241,6 +241,8 @@ def set_override(raw: dict, path: str, value: Any) -> str:
     ``raw`` to ``value`` (a list: a grid axis); returns the path."""
     if not isinstance(path, str):
         raise SpecError(f"override {path!r}: a setting is named by a string, e.g. 'learner.alpha'")
+    if path.strip() == "condition":
+        return _keep_conditions(raw, value)
     parts = path.strip().split(".")
     if len(parts) not in (2, 3) or not all(parts):
         raise SpecError(f"--set {path!r}: expected SECTION.SETTING=VALUE or SECTION.COMPONENT.SETTING=VALUE, e.g. learner.alpha=0.1")
@@ -260,6 +262,26 @@ def set_override(raw: dict, path: str, value: Any) -> str:
             raise SpecError(f"--set {path}: {part} is a setting, not a component table")
     node[parts[-1]] = value
     return ".".join(parts)
+
+
+def _keep_conditions(raw: dict, value: Any) -> str:
+    """``--set condition=NAME`` or ``--set 'condition=["A", "B"]'``: run only those of the
+    file's ``[[condition]]`` entries (in the file's order; their runs keep their keys, so a
+    folder of all of them is reused)."""
+    conds = raw.get("condition")
+    if not isinstance(conds, list) or not conds:
+        raise SpecError("--set condition: this experiment has no [[condition]] entries to choose from")
+    names = [c.get("name") for c in conds if isinstance(c, dict)]
+    keep = [value] if isinstance(value, str) else value
+    if not isinstance(keep, list) or not keep or not all(isinstance(k, str) for k in keep):
+        raise SpecError(f"--set condition={value!r}: give a condition's name or a list of them, e.g. "
+                        f"condition={names[0]} or 'condition=[\"{names[0]}\"]'; its conditions: {', '.join(map(str, names))}")
+    for k in keep:
+        if k not in names:
+            raise SpecError(f"--set condition: no condition is named {k!r}{did_you_mean(k, [n for n in names if isinstance(n, str)])}; "
+                            f"its conditions: {', '.join(map(str, names))}")
+    raw["condition"] = [c for c in conds if isinstance(c, dict) and c.get("name") in keep]
+    return "condition"
 
 
 # -- loading ----------------------------------------------------------------------------
