@@ -155,6 +155,9 @@ def test_a_run_stopped_midway_leaves_no_tables_of_an_earlier_state(tmp_path, mon
     assert not (out / "summary.md").exists() and not (out / "curves.png").exists()
     meta = json.loads((out / "meta.json").read_text())  # the stopped session's record, the first one's under it
     assert "interrupted" in meta and "finished" not in meta and meta["skipped_runs"] == 1
+    [group] = meta["groups"]  # what the stopped session did: its program's compile, and 1 of its 2 runs
+    assert (group["runs"], group["runs_done"], group["chunk_size"]) == (2, 1, 1) and group["compile_s"] > 0
+    assert group["agent_steps"] > 0 and group["runs_per_s"] > 0
     assert [m["replicates"] for m in meta["earlier"]] == [1] and "finished" in meta["earlier"][0]
     monkeypatch.undo()
     assert main(["table", str(out)]) == 0

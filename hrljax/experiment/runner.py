@@ -119,12 +119,13 @@ class GroupTiming:
     run_s: float
     memory_per_chunk_bytes: int | None
     agent_steps: float | None = None
+    runs_done: int = 0  # of ``runs``, computed: fewer in the record of a session stopped midway
 
     def record(self) -> dict[str, Any]:
         d = dict(self.__dict__)
         if self.agent_steps is not None and self.run_s > 0:
             d["agent_steps_per_s"] = self.agent_steps / self.run_s
-        d["runs_per_s"] = self.runs / self.run_s if self.run_s > 0 else None
+        d["runs_per_s"] = self.runs_done / self.run_s if self.run_s > 0 else None
         return d
 
 
@@ -442,11 +443,12 @@ def run_segments(program: Program, host_inputs, store: ResultStore, group_index:
 
 
 def run_group(grid: Grid, group: Group, todo: list[tuple[int, int]], pieces, mesh: Mesh, store: ResultStore,
-              opts: RunOptions, min_chunk_cpu: int | None, bar, log) -> tuple[GroupTiming, int]:
+              opts: RunOptions, min_chunk_cpu: int | None, bar, log, result: RunResult) -> None:
     """The runs ``todo`` (``(row in group.cells, replicate)``) of one group's program, chunk by
     chunk, each written to the store when it ends (a chunk in progress first, where
-    ``pieces`` saves runs in progress and one can be continued); its timing and the number
-    of runs with non-finite metrics."""
+    ``pieces`` saves runs in progress and one can be continued). Its timing joins
+    ``result.timings`` once it has compiled and grows chunk by chunk, as do the runs with
+    non-finite metrics, so a session stopped midway records what it did."""
     comps = group.build()
     if pieces:
         log(f"  program {group.index + 1}: runs in progress saved every {pieces[2]} episodes")
@@ -466,8 +468,8 @@ def run_group(grid: Grid, group: Group, todo: list[tuple[int, int]], pieces, mes
                                          size=resumed.size if resumed is not None else None, max_chunk=max_chunk)
     timing = GroupTiming(group.index, group.describe(), len(inputs), size, math.ceil(len(inputs) / size),
                          compile_s, 0.0, nbytes)
+    result.timings.append(timing)
     bar.status(f"running program {group.index + 1}/{len(grid.groups)}: {size} runs per chunk")
-    steps, nonfinite = 0.0, 0
     first_n = len(resumed.cell_ids) if resumed is not None else 0
     bounds = [(0, first_n)] if first_n else []
     bounds += [(start, min(size, len(inputs) - start)) for start in range(first_n, len(inputs), size)]
@@ -483,13 +485,14 @@ def run_group(grid: Grid, group: Group, todo: list[tuple[int, int]], pieces, mes
                                    bar, n, log)
         metrics = {k: v[:n] for k, v in metrics.items()}
         timing.run_s += time.perf_counter() - t0
-        steps += agent_steps(comps["trial"], metrics)
+        timing.runs_done += n
+        steps = (timing.agent_steps or 0.0) + agent_steps(comps["trial"], metrics)
+        timing.agent_steps = steps or None  # None: a trial without a steps metric
         if jax.process_index() == 0:
-            nonfinite += store.write_chunk(group.index, inputs.cells(start, n), inputs.reps[start:start + n], metrics)
+            result.nonfinite_runs += store.write_chunk(group.index, inputs.cells(start, n),
+                                                       inputs.reps[start:start + n], metrics)
             if pieces is not None:
                 store.drop_partial(group.index, *ids)
-    timing.agent_steps = steps or None
-    return timing, nonfinite
 
 
 def run_experiment(spec: ExperimentSpec | str | Path, opts: RunOptions | None = None, console=None) -> RunResult:
@@ -559,10 +562,8 @@ def run_experiment(spec: ExperimentSpec | str | Path, opts: RunOptions | None = 
         with progress.bar(total) as bar:
             for group, todo, pieces in zip(grid.groups, todo_by_group, segments):
                 if todo:
-                    timing, nonfinite = run_group(grid, group, todo, pieces, mesh, store, opts, spec.min_chunk_cpu,
-                                                  bar, progress.log)
-                    result.timings.append(timing)
-                    result.nonfinite_runs += nonfinite
+                    run_group(grid, group, todo, pieces, mesh, store, opts, spec.min_chunk_cpu, bar, progress.log,
+                              result)
     except KeyboardInterrupt:  # Ctrl-C: what is safe in the folder, for the message
         partial = any(store.partial_dir.glob("*.npz")) if store.partial_dir.exists() else False
         ours = {(c.cell_id, r) for c in grid.cells for r in range(grid.replicates)}  # not the folder's other runs
