@@ -626,6 +626,27 @@ def test_every_cell_of_a_figure_has_its_own_colour_and_the_legend_fits(n):
     assert legend_columns(fig, ["a=1", "a=2", "a=3"]) == 3
 
 
+def test_cells_of_two_axes_take_colour_from_one_and_marker_from_the_other():
+    """Curves of a 3 x 2 grid had six unrelated colours: now the first axis that varies sets the
+    colour and the others the marker (named in the legend's title); one axis, or too many values
+    for the markers, keeps a colour per cell."""
+    from hrljax.experiment.plots import MARKERS, cell_styles
+
+    grid = [{"index": 10 + i, "label": {"learner.alpha": a, "env.reward_timing": t}}
+            for i, (a, t) in enumerate((a, t) for a in (0.05, 0.1, 0.2) for t in ("per_reading", "episode_end"))]
+    colour, marker, key = cell_styles(grid)
+    assert key == "colour: learner.alpha; marker: env.reward_timing"
+    assert [len({colour[c["index"]] for c in grid if c["label"]["learner.alpha"] == a}) for a in (0.05, 0.1, 0.2)] == [1] * 3
+    assert len(set(colour.values())) == 3 and len(set(marker.values())) == 2
+    assert {marker[10], marker[11]} == {marker[12], marker[13]}  # the same reward timing, the same marker
+    fixed = [dict(c, label={**c["label"], "trial.episodes": 5}) for c in grid]  # a column all cells share
+    assert cell_styles(fixed)[2] == key
+    one = [{"index": i, "label": {"learner.alpha": a}} for i, a in enumerate((0.05, 0.1, 0.2))]
+    assert cell_styles(one)[1:] == ({}, "") and len(set(cell_styles(one)[0].values())) == 3
+    wide = [{"index": i, "label": {"a": i % 2, "b": i}} for i in range(2 * (len(MARKERS) + 1))]
+    assert cell_styles(wide)[1:] == ({}, "") and len(set(cell_styles(wide)[0].values())) == len(wide)
+
+
 def test_curves_title_keys_only_the_paper_marks_it_draws(tmp_path, monkeypatch):
     """The title's "(dashed: ...; dotted: ...)" appears only where a paper number is drawn (an
     IT_bf run, whose claims are no per-lap means, had promised dashes it never drew), and a

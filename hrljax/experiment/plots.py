@@ -2,7 +2,8 @@
 
 ``curves.png``: for every metric of the table, the mean over runs per episode with a
 95 % confidence band (mean +- 1.96 standard errors, clipped to the runs' range), one line
-per cell. A paper number that is a mean over a window of episodes (``[[paper]]`` with
+per cell (over a grid of two or more axes, coloured by the first and marked by the others:
+:func:`cell_styles`). A paper number that is a mean over a window of episodes (``[[paper]]`` with
 ``window = "all"`` or ``"last"``) is drawn as a dashed segment over that window at the
 paper's value, in the colour of the cell it refers to (of each cell in turn, for a number
 about several), so our curve and the paper's claim stand side by side.
@@ -28,6 +29,7 @@ from hrljax.experiment.results import CURVES
 # backend and importing this module never changes the backend of a notebook.
 
 MAX_CELLS_IN_LEGEND = 30  # beyond, the colours cannot be told apart: the title says so instead
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")  # one per value of a grid's other axes (cell_styles)
 
 
 def episode_bands(runs: pd.DataFrame, metric: str, smoothing: float | None = None, band: str = "ci") -> pd.DataFrame:
@@ -71,6 +73,27 @@ def cell_colours(cells) -> dict[int, str]:
     return {c["index"]: colours[i] for i, c in enumerate(cells)}
 
 
+def cell_styles(cells) -> tuple[dict[int, str], dict[int, str], str]:
+    """``(colour, marker, key)`` per cell index. Cells that differ in two or more columns (a
+    grid of axes) take their colour from the first such column's value and a marker from the
+    others', so each axis can be read off the curves (``key``, for the legend's title: "colour:
+    learner.alpha; marker: env.reward_timing"); otherwise, or where the values are too many
+    for that, a colour per cell (:func:`cell_colours`) and no markers."""
+    labels = [c.get("label", {}) for c in cells]
+    names = list(dict.fromkeys(k for lab in labels for k in lab))
+    varying = [k for k in names if len({repr(lab.get(k)) for lab in labels}) > 1]
+    if len(varying) >= 2:
+        first = list(dict.fromkeys(repr(lab.get(varying[0])) for lab in labels))
+        rest = list(dict.fromkeys(repr([lab.get(k) for k in varying[1:]]) for lab in labels))
+        palette = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
+        if len(first) <= len(palette) and len(rest) <= len(MARKERS):
+            colour = {c["index"]: palette[first.index(repr(lab.get(varying[0])))] for c, lab in zip(cells, labels)}
+            marker = {c["index"]: MARKERS[rest.index(repr([lab.get(k) for k in varying[1:]]))]
+                      for c, lab in zip(cells, labels)}
+            return colour, marker, f"colour: {varying[0]}; marker: {', '.join(varying[1:])}"
+    return cell_colours(cells), {}, ""
+
+
 def legend_columns(fig, labels, fontsize: float = 8, most: int = 4) -> int:
     """Columns for a figure-wide legend of ``labels`` that fit across ``fig``."""
     per_column = max(len(label) for label in labels) + 6  # the handle and the gap
@@ -98,15 +121,20 @@ def mark_row_spans(ax, ctx) -> None:
     ax.set_xlim(xlim)
 
 
-def draw_bands(ax, bands: pd.DataFrame, cells, colour: dict[int, str], omit=()) -> None:
+def draw_bands(ax, bands: pd.DataFrame, cells, colour: dict[int, str], omit=(), marker=None) -> None:
     """One line per cell with its band (from :func:`episode_bands`), on whole-numbered x
     ticks (episodes, laps and blocks have no halves); the labels leave out the columns in
-    ``omit`` (those every drawn cell shares, which the title gives)."""
+    ``omit`` (those every drawn cell shares, which the title gives). ``marker``: a marker
+    per cell index (:func:`cell_styles`), about eight along each line, staggered."""
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    for c in cells:
+    marker = marker or {}
+    for i, c in enumerate(cells):
         b = bands[bands["cell"] == c["index"]]
         if b["mean"].notna().any():
-            ax.plot(b["episode"], b["mean"], color=colour[c["index"]], lw=1.5, label=cell_label(c, omit))
+            every = max(1, len(b) // 8)
+            style = ({"marker": marker[c["index"]], "ms": 4, "markevery": (i * every // len(cells) % every, every)}
+                     if c["index"] in marker else {})
+            ax.plot(b["episode"], b["mean"], color=colour[c["index"]], lw=1.5, label=cell_label(c, omit), **style)
             ax.fill_between(b["episode"], b["lo"], b["hi"], color=colour[c["index"]], alpha=0.2, lw=0)
 
 
@@ -230,7 +258,7 @@ def settings_line(ctx, fig=None, fontsize: float = 10, lines: int = 1) -> str:
 def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
     """One ``[[figure]]`` of an experiment (see :class:`hrljax.experiment.spec.Figure`)."""
     cells = ctx.select(fig_spec.where, f"figure '{fig_spec.name}'") if fig_spec.where else ctx.cells
-    colour = cell_colours(cells)  # distinct within the figure, whatever the rest of the grid
+    colour, marker, key = cell_styles(cells)  # within the figure, whatever the rest of the grid
     fig = Figure(figsize=(7.5, 4.2))
     ax = fig.subplots()
     bands = episode_bands(runs, fig_spec.metric, fig_spec.smoothing, fig_spec.band)
@@ -245,7 +273,7 @@ def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
         ax2.set_ylim(0, 1)
         ax2.set_ylabel(f"share of runs with {fig_spec.shade} (bars)", fontsize=8)
     fixed = dict(fig_spec.where or {})  # the selection: in the title, not in every label
-    draw_bands(ax, bands, cells, colour, omit=fixed)
+    draw_bands(ax, bands, cells, colour, omit=fixed, marker=marker)
     draw_claims(ax, ctx, fig_spec.metric, colour, n_ep, cells)
     band = "+-1 s.d. over runs" if fig_spec.band == "sd" else "95 % band of the mean"
     smooth = f", exponentially smoothed ({fig_spec.smoothing:g})" if fig_spec.smoothing is not None else ""
@@ -259,7 +287,7 @@ def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
     handles, labels = ax.get_legend_handles_labels()
     if handles:  # below the axes: "best" still covered curves
         ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.2), frameon=False,
-                  ncol=legend_columns(fig, labels))
+                  ncol=legend_columns(fig, labels), title=key or None, title_fontsize=8)
     ax.set_zorder(1)
     ax.patch.set_visible(False)
     fig.tight_layout()
@@ -363,10 +391,10 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
     fig = Figure(figsize=(5.2 * ncol, 3.6 * nrow))
     axes = fig.subplots(nrow, ncol, squeeze=False)
     cells = ctx.cells
-    colour = cell_colours(cells)
+    colour, marker, key = cell_styles(cells)
     any_means = any_thresholds = False  # which paper marks the title's key needs
     for ax, m in zip(axes.flat, metrics):
-        draw_bands(ax, episode_bands(runs, m), cells, colour)
+        draw_bands(ax, episode_bands(runs, m), cells, colour, marker=marker)
         means, thresholds = draw_claims(ax, ctx, m, colour, int(runs["episode"].max()))
         any_means, any_thresholds = any_means or means, any_thresholds or thresholds
         unit = ctx.metric_info.get(m, {}).get("unit")
@@ -381,8 +409,9 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
     if handles and len(handles) <= MAX_CELLS_IN_LEGEND:
         size = 8 if len(handles) <= 12 else 6.5
         ncol = legend_columns(fig, labels, size)
-        fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=size, frameon=False)
-        rows = int(np.ceil(len(handles) / ncol))
+        fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=size, frameon=False,
+                   title=key or None, title_fontsize=size)
+        rows = int(np.ceil(len(handles) / ncol)) + bool(key)
         bottom = (0.1 + 0.17 * size / 8 * rows) / fig.get_figheight()  # the legend's rows (inches) below the axes
     rec, changed = ctx.record, settings_line(ctx, fig, 10, lines=2)
     row_name = ctx.trial_row() + "s"
