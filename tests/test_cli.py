@@ -496,6 +496,21 @@ def test_a_heatmap_of_one_value_everywhere_has_one_colour(tmp_path, monkeypatch)
     assert len(colours["hm.png"]) == 2 and len(np.unique(drawn, axis=0)) == 1
 
 
+def test_a_heatmap_title_names_its_selection_and_facets_keep_the_grid_order(tmp_path, monkeypatch):
+    """A heatmap with a ``where`` drew only those cells under a title naming the whole grid (a
+    reader took noise-0 squares for a pool over noise); facets came in string order (10 before 8)."""
+    drawn = saved_figures(monkeypatch, lambda fig: (fig.get_suptitle(), [ax.get_title() for ax in fig.axes]))
+    f = tmp_path / "hm.toml"
+    f.write_text('[experiment]\nreplicates = 2\n[env]\nname = "bag_shake"\nmax_actions = [8, 10]\n[learner]\n'
+                 'name = "q_lambda"\ngamma = [0.5, 0.9]\nlambda = [0.5, 0.9]\n[trial]\nname = "episodic"\nepisodes = 3\n'
+                 '[[figure]]\nname = "hm"\nkind = "heatmap"\nmetric = "reward"\nx = "learner.gamma"\n'
+                 'y = "learner.alpha"\nfacet = "env.max_actions"\nwhere = { "learner.lambda" = 0.9 }\n')
+    assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o")]) == 0
+    title, panels = drawn["hm.png"]
+    assert "mean over runs (2 per cell); learner.lambda=0.9" in title
+    assert panels[:2] == ["env.max_actions = 8", "env.max_actions = 10"]
+
+
 def test_a_heatmap_of_a_share_spans_zero_to_one(tmp_path, monkeypatch):
     """An indicator metric's heatmap (success: a share of episodes and runs) is coloured on
     [0, 1] whatever its cells hold; a data-driven scale made an OPCR of 0 everywhere a scale

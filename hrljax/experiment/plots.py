@@ -110,6 +110,12 @@ def cell_label(cell, omit=()) -> str:
     return ", ".join(f"{k}={v}" for k, v in cell["label"].items() if v is not None and k not in omit) or "ours"
 
 
+def selection_text(where: dict) -> str:
+    """A figure's ``where`` for its title ("advisor.noise=0.0, learner.backup=false"): the grid
+    line under it names every value run, so the values drawn must be said."""
+    return ", ".join(f"{k}={str(v).lower() if isinstance(v, bool) else v}" for k, v in where.items())
+
+
 def mark_row_spans(ax, ctx) -> None:
     """Shade and name the trial's stretches of rows (IT_bf's unseen laps), so that what
     changes there is not read as learning."""
@@ -277,7 +283,7 @@ def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
     draw_claims(ax, ctx, fig_spec.metric, colour, n_ep, cells)
     band = "+-1 s.d. over runs" if fig_spec.band == "sd" else "95 % band of the mean"
     smooth = f", exponentially smoothed ({fig_spec.smoothing:g})" if fig_spec.smoothing is not None else ""
-    chosen = "; " + ", ".join(f"{k}={v}" for k, v in fixed.items()) if fixed else ""
+    chosen = "; " + selection_text(fixed) if fixed else ""
     ax.set_title((fig_spec.title or fig_spec.metric) + f"\nmean and {band} (within the runs' range){smooth}, "
                  f"{runs_per_cell(ctx)}{chosen}" + settings_line(ctx, fig, 9, lines=2), fontsize=9)
     ax.set_xlabel(fig_spec.xlabel or ctx.row_label())
@@ -345,7 +351,7 @@ def heatmap(ctx, prs: pd.DataFrame, fig_spec, column: str) -> None:
     for axis in (fig_spec.x, fig_spec.y, fig_spec.facet):
         if axis and axis not in sub.columns:  # a setting, not a grid column: each cell's own value
             sub = sub.assign(**{axis: sub["cell"].map({c["index"]: c["settings"][axis] for c in ctx.cells})})
-    facets = [None] if not fig_spec.facet else sorted(sub[fig_spec.facet].dropna().unique(), key=str)
+    facets = [None] if not fig_spec.facet else list(dict.fromkeys(sub.sort_values("cell")[fig_spec.facet].dropna()))
     fig = Figure(figsize=(3.6 * len(facets) + 1.2, 3.6), layout="constrained")
     axes = fig.subplots(1, len(facets), squeeze=False, sharey=True)
     values = sub.groupby([c for c in (fig_spec.facet, fig_spec.y, fig_spec.x) if c])[column].mean()
@@ -377,7 +383,9 @@ def heatmap(ctx, prs: pd.DataFrame, fig_spec, column: str) -> None:
     fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.85, label=f"{fig_spec.metric} ({fig_spec.window})")
     others = len(cells) // max(1, len(values))
     note = f", averaged over {others} cells of the other axes" if others > 1 else ""
+    chosen = "; " + selection_text(fig_spec.where) if fig_spec.where else ""  # the cells drawn, not the grid's
     fig.suptitle((fig_spec.title or fig_spec.metric) + f": mean over runs ({ctx.record['replicates']} per cell{note})"
+                 + chosen
                  + settings_line(ctx, fig, 10, lines=3), fontsize=10)
     fig.savefig(ctx.out / fig_spec.file, dpi=120)
 
