@@ -678,6 +678,15 @@ def test_curves_title_keys_only_the_paper_marks_it_draws(tmp_path, monkeypatch):
     assert main(["run", str(claimed), "--quiet", "--out", str(tmp_path / "b")]) == 0
     assert "(dashed, or a diamond where the window is one episode: the paper's number over the episodes it refers to)" \
         in titles["curves.png"]
+    alphas = "[" + ",".join(f"{0.01 * (i + 1):.2f}" for i in range(31)) + "]"  # too many cells for a legend
+    assert main(["run", str(claimed), "--quiet", "--out", str(tmp_path / "c"), "--set", f"learner.alpha={alphas}"]) == 0
+    from matplotlib.figure import Figure
+
+    from hrljax.experiment.plots import line_width
+
+    lines = titles["curves.png"].split("\n")  # the title's key, wrapped to the figure's width (it ran off both edges)
+    assert "no legend for 31 cells" in titles["curves.png"].replace("\n", " ")
+    assert len(lines) >= 3 and max(map(len, lines)) <= line_width(Figure(figsize=(15.6, 1)), 10)
     def of(trial):
         return Context(tmp_path, {"components": {"trial": {"name": trial}}, "cells": []}, None, [], [], [])
 

@@ -428,8 +428,9 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
     keys += [f"dotted: its {row_name} to a threshold"] if any_thresholds else []
     if len(handles) > MAX_CELLS_IN_LEGEND:
         keys += [f"no legend for {len(handles)} cells: a [[figure]] with a where, or --set, draws fewer"]
-    fig.suptitle(f"{rec['name']}: mean and 95 % band over {runs_per_cell(ctx)}"
-                 + (f" ({'; '.join(keys)})" if keys else "") + changed, fontsize=10)
+    head = f"{rec['name']}: mean and 95 % band over {runs_per_cell(ctx)}" + (f" ({'; '.join(keys)})" if keys else "")
+    head = "\n".join(textwrap.wrap(head, line_width(fig, 10), break_on_hyphens=False))  # not cut at the edges
+    fig.suptitle(head + changed, fontsize=10)
     fig.tight_layout(rect=(0, bottom, 1, 1))  # tight_layout makes room for the suptitle, all its lines
     fit_labels(fig)
     fig.savefig(path or ctx.out / CURVES, dpi=110)
