@@ -396,3 +396,35 @@ def test_unseen_laps_are_shaded_for_every_cell_of_a_laps_grid():
     # and a paper row of the laps=2 cell names its own laps ("3 laps" had no note: the first cell's)
     assert grid.row_label(3, grid.cells[1]["settings"]) == "3 laps (2 training, 1 unseen)"
     assert grid.row_label(2) == "2 laps (1 training, 1 unseen)"
+
+
+def test_a_pooled_comparison_of_a_folder_still_running_pools_the_same_part_of_the_grid():
+    """A 2 x 3 grid (a: adaptive or not, e: three values) with runs of only one adaptive cell
+    and all fixed ones: 'pooled over 3 and 3 cells' compared that one cell's runs with three
+    cells' (unlike parts of the grid, paired besides). Now the pairs whose both cells have
+    runs are pooled, and the row says how many of the grid's cells that is."""
+    from pathlib import Path
+
+    from hrljax.experiment.reduce import Context, compare_table
+    from hrljax.experiment.spec import Compare, TableSpec
+
+    cells = [{"index": i, "label": {"a": a, "e": e}, "settings": {}, "key_id": e}
+             for i, (a, e) in enumerate((a, e) for a in (True, False) for e in (1, 2, 3))]
+    record = {"name": "t", "cells": cells, "columns": ["a", "e"], "replicates": 5, "seed": 0, "groups": [],
+              "metrics": [{"name": "r", "better": 1, "indicator": False}]}
+    rng = np.random.default_rng(1)
+    have = [0, 3, 4, 5]  # adaptive only at e = 1; the fixed cells all run
+    prs = pd.DataFrame({"cell": np.repeat(have, 5), "replicate": np.tile(np.arange(5), len(have)),
+                        "r:all": rng.normal(0, 1, 5 * len(have)) + np.repeat([10.0 * c for c in have], 5),
+                        "nonfinite": False, "n_episodes": 5})
+    ctx = Context(Path("."), record, TableSpec(None, 1, [], []), [],
+                  [Compare({"a": True}, {"a": False}, ["r"], "all", label="adaptive vs fixed", pool=True)], [])
+    [row] = compare_table(ctx, prs).to_dict("records")
+    assert row["within"] == "pooled over 1 and 1 cells (of 3 and 3: the others have no runs yet, nor the cells they match)"
+    r = prs.set_index(["cell", "replicate"])["r:all"]
+    assert (row["n_a"], row["n_b"], row["paired_n"]) == (5, 5, 5)
+    assert row["mean_a"] == pytest.approx(r.loc[0].mean()) and row["mean_b"] == pytest.approx(r.loc[3].mean())
+    assert row["paired_t_p"] == pytest.approx(sps.ttest_rel(r.loc[0], r.loc[3]).pvalue)
+    full = pd.concat([prs, prs[prs["cell"] == 3].assign(cell=1), prs[prs["cell"] == 3].assign(cell=2)])
+    [row] = compare_table(ctx, full).to_dict("records")
+    assert row["within"] == "pooled over 3 and 3 cells" and row["n_a"] == 15

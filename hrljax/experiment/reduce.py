@@ -436,10 +436,22 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
             matches += [(ca, cb, key) for cb in cells_b
                         if not any(cb["label"].get(k) not in (v, None) for k, v in key.items())]
         if comp.pool:  # marginal comparison over the rest of the grid
-            within = f"pooled over {len(cells_a)} and {len(cells_b)} cells"
             # paired where the cells match one to one and each match shares its run keys
             one_to_one = len(matches) == len(cells_a) == len(cells_b) == len(
                 {ca["index"] for ca, _, _ in matches}) == len({cb["index"] for _, cb, _ in matches})
+            # a folder still running: only the cells with runs, and of matched cells only the
+            # pairs whose both cells have runs, so the sides pool the same part of the grid
+            have = set(prs["cell"])
+            n_a, n_b = len(cells_a), len(cells_b)
+            if one_to_one:
+                matches = [m for m in matches if m[0]["index"] in have and m[1]["index"] in have]
+                cells_a, cells_b = [ca for ca, _, _ in matches], [cb for _, cb, _ in matches]
+            else:
+                cells_a, cells_b = [c for c in cells_a if c["index"] in have], [c for c in cells_b if c["index"] in have]
+            within = f"pooled over {len(cells_a)} and {len(cells_b)} cells"
+            if (len(cells_a), len(cells_b)) != (n_a, n_b):
+                within += (f" (of {n_a} and {n_b}: the others have no runs yet"
+                           + (", nor the cells they match" if one_to_one else "") + ")")
             pairs = [([c["index"] for c in cells_a], [c["index"] for c in cells_b], _describe(comp.a),
                       _describe(comp.b), within,
                       [(ca["index"], cb["index"]) for ca, cb, _ in matches] if one_to_one else [])]
