@@ -363,6 +363,14 @@ def test_set_condition_runs_only_the_named_conditions_and_their_runs_are_reused(
     again = pd.read_parquet(out / "runs.parquet")
     again = again[again["cell_id"].isin(first["cell_id"])].sort_values(["replicate", "episode"], ignore_index=True)
     pd.testing.assert_frame_equal(again[first.columns], first.sort_values(["replicate", "episode"], ignore_index=True))
+    # the folder's spec.json now names one condition, its runs hold two: the note counts the runs on disk
+    args = ["run", "mint_kitchen_advice", "--seeds", "2", "--set", "trial.episodes=3", "--set", "trial.eval_policy=shared",
+            "--out", str(out), "--set"]
+    assert main([*args, "condition=no input"]) == 0
+    capsys.readouterr()
+    assert main([*args, 'condition=["no input", "rejection only", "suggestions p=1.0"]']) == 0
+    err = " ".join(capsys.readouterr().err.split())  # the console wraps its lines
+    assert "2 of this grid's 3 cells have runs there, which they keep, 1 is new" in err, err
     for value, words in (("rejection", ["no condition is named 'rejection'", "did you mean 'rejection only'"]),
                          ("[1]", ["give a condition's name or a list of them", "its conditions: no input, rejection only"])):
         assert main(["show", "mint_kitchen_advice", "--set", f"condition={value}"]) == 2

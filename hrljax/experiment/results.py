@@ -142,10 +142,10 @@ def grid_base(grid: Grid) -> str:
     return hashlib.sha256(body.encode()).hexdigest()
 
 
-def extension(old: dict[str, Any], grid: Grid) -> tuple[int, int, int] | str:
-    """Where ``grid`` may reuse the runs of a folder whose spec.json record is ``old``:
-    ``(shared cells, new cells, cells of the folder not in grid)``; else, in words, why it
-    may not (another seed, input file or version, no cell in common, or a shared cell whose
+def extension(old: dict[str, Any], grid: Grid) -> bool | str:
+    """Where ``grid`` may reuse the runs of a folder whose spec.json record is ``old``: True
+    (the runner counts the cells with runs on disk, which earlier sessions than ``old``'s may
+    have added); else, in words, why it may not (another seed, input file or version, no cell in common, or a shared cell whose
     run keys differ: another ``pair_over``)."""
     if old.get("seed") != grid.spec.seed:
         return f"it was made with seed {old.get('seed')}, this run has seed {grid.spec.seed} (--seed)"
@@ -161,7 +161,7 @@ def extension(old: dict[str, Any], grid: Grid) -> tuple[int, int, int] | str:
     if any(old_keys[c.cell_id] != c.key_id for c in shared):
         return (f"its cells drew other random numbers (experiment.pair_over {old.get('pair_over', [])} there, "
                 f"{grid.spec.pair_over} here)")
-    return len(shared), len(grid.cells) - len(shared), len(old_keys) - len(shared)
+    return True
 
 
 def _settings_apart(old: dict[str, Any], grid: Grid, most: int = 3) -> str:
@@ -249,7 +249,7 @@ class ResultStore:
         self.metric_names = [m["name"] for m in metric_records(grid)]
         identity = grid_identity(grid)
         spec_path = self.out / SPEC
-        self.extends: tuple[int, int, int] | None = None  # (shared, new, left) cells, where the grid changed
+        self.extends = False  # a folder made with other cells, whose runs this grid reuses
         # (extension() gives that, or why the folder cannot be reused)
         self._old_record: dict = {}  # the folder's spec.json before this run (which figures it wrote)
         if spec_path.exists():
@@ -258,7 +258,7 @@ class ResultStore:
                 kept = [*(self.out / DONE).glob("part-*.parquet"), *(self.out / PARTIAL).glob("*")]
                 if not fresh and not kept:
                     fresh = True  # a run stopped before it saved anything (a bad --max-memory): nothing to lose
-                reuse = None if fresh else extension(old, grid)
+                reuse = False if fresh else extension(old, grid)
                 if isinstance(reuse, str):
                     raise ResultsError(
                         f"{self.out} holds results this run cannot reuse: {reuse} (made from "

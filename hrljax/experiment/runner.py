@@ -546,10 +546,12 @@ def run_experiment(spec: ExperimentSpec | str | Path, opts: RunOptions | None = 
         progress.log(f"  note: {out} holds {beyond} more runs of these cells (replicates {grid.replicates} and up, "
                      f"from a run with more --seeds); these tables read {grid.replicates} a cell, and those runs "
                      "stay on disk for a run that asks for them")
-    if store.extends is not None:
-        shared, new, left = store.extends
-        progress.log(f"  note: {out} was made with other cells; the {shared} this grid shares with it keep their runs, "
-                     f"{new} are new" + (f", and its {left} others stay on disk, out of these tables" if left else ""))
+    if store.extends:  # counted from the runs on disk: earlier sessions may have run other cells
+        on_disk = {cell_id for cell_id, _ in done}
+        shared, left = len(ids & on_disk), len(on_disk - ids)
+        progress.log(f"  note: {out} was made with other cells; {shared} of this grid's {len(ids)} cells have runs "
+                     f"there, which they keep, {len(ids) - shared} {'is' if len(ids) - shared == 1 else 'are'} new"
+                     + (f", and runs of {left} other cells stay on disk, out of these tables" if left else ""))
     if result.skipped_runs:
         made_by = store.earlier_commits() - {environment["git_commit"]}
         if made_by:
