@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+import re
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -170,8 +173,6 @@ def test_results_folder_contents(tmp_path):
     assert lo < mean_all < hi
     text = (out / "summary.md").read_text()
     assert "10.4" in text  # the paper's number stands beside ours
-    import json
-
     meta = json.loads((out / "meta.json").read_text())
     for key in ("jax", "hrljax", "devices", "git_commit", "source_sha256", "matmul_precision"):
         assert key in meta
@@ -315,8 +316,13 @@ def test_blocks_of_episodes_are_means_and_count_their_steps(tmp_path):
     from pathlib import Path
 
     assert meta["cpu_model"]  # CPU timings are read beside the CPU's name
-    if Path("/proc/cpuinfo").exists():
-        assert meta["cpu_model"] in Path("/proc/cpuinfo").read_text()
+    if Path("/proc/cpuinfo").exists():  # its name, family and model numbers, and vector instructions
+        info = Path("/proc/cpuinfo").read_text()
+        name, _, numbers = meta["cpu_model"].partition(" (family ")
+        assert name in info and all(f" {f}" in info for f in meta["cpu_simd"].split())
+        if "cpu family" in info:
+            family, model = numbers.rstrip(")").split(", model ")
+            assert re.search(rf"cpu family\s*: {family}\n", info) and re.search(rf"model\s*: {model}\n", info)
     with pytest.raises(SpecError, match="trial.episodes = 6 is not a multiple of trial.block = 4"):
         run_experiment(load_spec(tiny(trial__block=4)), RunOptions(out=tmp_path / "bad", progress=False))
 

@@ -480,16 +480,36 @@ def installed_version(dist: str) -> str | None:
         return None
 
 
-def cpu_model() -> str:
-    """The host CPU's name ("AMD EPYC ...", from /proc/cpuinfo on Linux), else what
-    ``platform`` knows: CPU timings mean little without it."""
+def _cpuinfo() -> dict[str, str]:
+    """The first processor's fields of /proc/cpuinfo (Linux), else none."""
+    fields: dict[str, str] = {}
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
+            if not line.strip():
+                break
+            key, _, value = line.partition(":")
+            fields[key.strip()] = value.strip()
     except OSError:
         pass
-    return platform.processor() or platform.machine()
+    return fields
+
+
+def cpu_model() -> str:
+    """The host CPU's name with its family and model numbers ("AMD EPYC (family 25, model 1)":
+    a virtual machine's name may hide the generation, which they give), else what ``platform``
+    knows: CPU timings mean little without it."""
+    info = _cpuinfo()
+    if "model name" not in info:
+        return platform.processor() or platform.machine()
+    numbers = f" (family {info['cpu family']}, model {info['model']})" if "cpu family" in info and "model" in info else ""
+    return info["model name"] + numbers
+
+
+def cpu_simd() -> str:
+    """The vector instructions the host offers XLA's CPU compiler ("avx avx2 fma"): code compiled
+    for other ones rounds differently, which a long DQN run can carry into its results."""
+    flags = _cpuinfo().get("flags", "").split()
+    return " ".join(f for f in flags if f.startswith(("sse4", "avx", "amx")) or f == "fma")
 
 
 def environment_record() -> dict[str, Any]:
@@ -525,6 +545,7 @@ def environment_record() -> dict[str, Any]:
         "host": platform.node(),
         "cpu_count": os.cpu_count(),
         "cpu_model": cpu_model(),
+        "cpu_simd": cpu_simd(),
         "git_commit": commit,
         "matmul_precision": str(jax.config.jax_default_matmul_precision or "default"),
         "x64": bool(jax.config.jax_enable_x64),
