@@ -117,6 +117,17 @@ def test_ctrl_c_says_how_many_runs_are_saved(tmp_path, monkeypatch, capsys):
     calls.clear()  # the same, run with --fresh: the same command again would delete what is saved
     assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o"), "--chunk-size", "1", "--fresh"]) == 130
     assert "rerun the same command without --fresh (which would delete them)" in capsys.readouterr().err
+    monkeypatch.undo()  # every run saved, then Ctrl-C while the tables are written: nothing is left to run
+    from hrljax.experiment import reduce
+
+    def stop(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(reduce, "write_summary", stop)
+    assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o")]) == 130
+    err = capsys.readouterr().err
+    assert f"interrupted: all 2 runs are saved in {tmp_path / 'o'}, its tables are not written; 'hrljax table" in err
+    assert "nothing was run" not in err and "compute only the rest" not in err
 
 
 def test_the_recorded_command_can_be_pasted_back():

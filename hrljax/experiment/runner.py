@@ -576,7 +576,10 @@ def run_experiment(spec: ExperimentSpec | str | Path, opts: RunOptions | None = 
         raise Interrupted(out, saved, grid.n_runs, partial) from None
     if jax.process_index() == 0:
         store.write_meta(session_meta(spec, grid, environment, result, started))
-        reduce.write_summary(out)
+        try:
+            reduce.write_summary(out)
+        except KeyboardInterrupt:  # every run is saved: only the tables are missing
+            raise Interrupted(out, grid.n_runs, grid.n_runs, False) from None
     return result
 
 
