@@ -46,6 +46,9 @@ BAD = [
     (["--set", "env.reward_timing=[episode_end,per_reading]"], ["--set env.reward_timing: cannot read", "quoted"]),
     (["--set", "learner.alpha=true"], ["learner.alpha = true is not allowed"]),
     (["--distributed"], ["--distributed: JAX could not join the processes", "cluster manager"]),
+    (["--set", "condition.name=a"], ["--set condition.name: an experiment's [[condition]] entries are chosen by name",
+                                     "--set condition=NAME"]),
+    (["--set", "Conditions=a"], ["--set Conditions: an experiment's [[condition]] entries are chosen by name"]),
 ]
 
 
@@ -353,6 +356,21 @@ def test_a_set_that_conditions_also_set_is_refused(capsys):
     assert main(["show", "mint_kitchen_advice", "--set", "advisor.p_feedback=0.5"]) == 0  # no condition sets it
 
 
+def test_a_component_swapped_with_set_names_the_file_as_the_source_of_what_it_lacks(capsys):
+    """--set learner.name=q_lambda on the CQ(lambda) sweep: the file's CQ settings and metrics
+    were reported as if the user had typed them ('learner.performance_threshold is not a
+    setting', 'table.metrics: unknown metric duration_s')."""
+    assert main(["show", "cq_lambda_advisor_sweep", "--set", "learner.name=q_lambda"]) == 2
+    assert ("The experiment file sets learner.performance_threshold for its own learner; --set learner.name chose "
+            "'q_lambda', which has no such setting") in capsys.readouterr().err
+    assert main(["show", "cq_lambda_advisor_sweep", "--set", "env.name=kitchen"]) == 2
+    err = capsys.readouterr().err
+    assert "table.metrics: unknown metric 'duration_s'" in err and "--set env.name chose one without them" in err
+    assert main(["show", "cq_lambda_advisor_sweep", "--set", "learner.performance_threshold=0.5",
+                 "--set", "learner.name=q_lambda"]) == 2  # typed by the user: the plain message
+    assert "The experiment file sets" not in capsys.readouterr().err
+
+
 def test_set_condition_runs_only_the_named_conditions_and_their_runs_are_reused(tmp_path, capsys):
     """--set condition=NAME runs that [[condition]] alone (each run keeps its key), so a later
     run of two conditions into the same folder reuses its runs and computes only the other's;
@@ -383,7 +401,8 @@ def test_set_condition_runs_only_the_named_conditions_and_their_runs_are_reused(
     err = " ".join(capsys.readouterr().err.split())  # the console wraps its lines
     assert "2 of this grid's 3 cells have runs there, which they keep, 1 is new" in err, err
     for value, words in (("rejection", ["no condition is named 'rejection'", "did you mean 'rejection only'"]),
-                         ("[1]", ["give a condition's name or a list of them", "its conditions: no input, rejection only"])):
+                         ("[1]", ["give a condition's name or a list of them", "its conditions: no input, rejection only"]),
+                         ('["no input", "no input"]', ["--set condition lists 'no input' twice"])):
         assert main(["show", "mint_kitchen_advice", "--set", f"condition={value}"]) == 2
         err = capsys.readouterr().err
         assert all(w in err for w in words), err

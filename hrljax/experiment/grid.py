@@ -208,7 +208,14 @@ def resolve(spec: ExperimentSpec) -> Grid:
         normalised = None
         for name in targets:
             cls = registry.lookup(kind, name)
-            setting = setting_for(cls.schema, key, path, f"{kind} '{name}'")
+            try:
+                setting = setting_for(cls.schema, key, path, f"{kind} '{name}'")
+            except SpecError as exc:
+                if f"{kind}.name" in spec.set_paths and path not in spec.set_paths:  # the file's, not the user's
+                    raise SpecError(f"{exc}. The experiment file sets {path} for its own {kind}; --set "
+                                    f"{kind}.name chose '{name}', which has no such setting: an experiment "
+                                    f"file of your own for that {kind} can leave it out") from None
+                raise
             vals = [setting.check(v, path) for v in values]
             normalised = vals if normalised is None else normalised
         if len(set(map(repr, normalised))) != len(normalised):

@@ -615,8 +615,15 @@ def check_reporting(spec: ExperimentSpec, grid: Grid) -> None:
     figure can be drawn from this grid (a :class:`SpecError` naming what is wrong)."""
     from hrljax.experiment import reduce
 
-    reduce.validate_reporting([m["name"] for m in metric_records(grid)], spec.table, spec.claims, spec.compares,
-                              spec.figures)
+    try:
+        reduce.validate_reporting([m["name"] for m in metric_records(grid)], spec.table, spec.claims, spec.compares,
+                                  spec.figures)
+    except SpecError as exc:  # a component --set swapped for one without the metrics the file reports
+        swapped = sorted(p for p in spec.set_paths if p.endswith(".name"))
+        if not swapped:
+            raise
+        raise SpecError(f"{exc}. The experiment file's reporting ([table], [[paper]], [[compare]], [[figure]]) "
+                        f"names metrics of its own components; --set {swapped[0]} chose one without them") from None
     # the columns and values the selections name (a typo there was found only once every run was done)
     selections = [(claim.where, f"paper '{claim.claim}'") for claim in spec.claims]
     selections += [(side, f"compare '{comp.label}', {ab}") for comp in spec.compares

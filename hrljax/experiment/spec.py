@@ -244,6 +244,9 @@ def set_override(raw: dict, path: str, value: Any) -> str:
     if path.strip() == "condition":
         return _keep_conditions(raw, value)
     parts = path.strip().split(".")
+    if parts[0] == "condition" or (len(parts) == 1 and did_you_mean(parts[0], ["condition"])):
+        raise SpecError(f"--set {path}: an experiment's [[condition]] entries are chosen by name, "
+                        "--set condition=NAME or --set 'condition=[\"A\", \"B\"]'; what each sets is the file's")
     if len(parts) not in (2, 3) or not all(parts):
         raise SpecError(f"--set {path!r}: expected SECTION.SETTING=VALUE or SECTION.COMPONENT.SETTING=VALUE, e.g. learner.alpha=0.1")
     section = parts[0]
@@ -276,6 +279,9 @@ def _keep_conditions(raw: dict, value: Any) -> str:
     if not isinstance(keep, list) or not keep or not all(isinstance(k, str) for k in keep):
         raise SpecError(f"--set condition={value!r}: give a condition's name or a list of them, e.g. "
                         f"condition={names[0]} or 'condition=[\"{names[0]}\"]'; its conditions: {', '.join(map(str, names))}")
+    twice = [k for k in dict.fromkeys(keep) if keep.count(k) > 1]
+    if twice:  # as a grid axis listing a value twice is refused
+        raise SpecError(f"--set condition lists {twice[0]!r} twice: give each condition once")
     for k in keep:
         if k not in names:
             raise SpecError(f"--set condition: no condition is named {k!r}{did_you_mean(k, [n for n in names if isinstance(n, str)])}; "
