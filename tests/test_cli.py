@@ -441,6 +441,12 @@ def test_greedy_last_covering_every_episode_is_said(capsys):
     assert "note:" not in capsys.readouterr().out
     assert main(["show", "q_lambda_bag_shake", "--set", "trial.episodes=3", "--set", "learner.epsilon=0"]) == 0
     assert "note:" not in capsys.readouterr().out
+    # CQ(lambda) asks from episode K + 1 on (forced_autonomous = K = 10): 10 episodes never ask
+    assert main(["show", "cq_lambda_vs_q_lambda", "--set", "trial.episodes=10"]) == 0
+    assert "note: learner.forced_autonomous = 10 covers all trial.episodes = 10: the advisor is never asked" \
+        in capsys.readouterr().out
+    assert main(["show", "cq_lambda_vs_q_lambda", "--set", "trial.episodes=11"]) == 0
+    assert "covers all trial.episodes" not in capsys.readouterr().out
 
 
 def test_a_folder_given_as_the_experiment_is_named_as_one(tmp_path, capsys):

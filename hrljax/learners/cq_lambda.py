@@ -285,6 +285,15 @@ class CQLambda(QLambda):
     advisor = None
 
     @classmethod
+    def cell_notes(cls, settings):
+        notes = super().cell_notes(settings)
+        episodes, forced = settings.get("trial.episodes"), settings["learner.forced_autonomous"]
+        if episodes is not None and forced >= episodes > 0:  # wants_advice: episode index >= K
+            notes.append(f"learner.forced_autonomous = {forced} covers all trial.episodes = {episodes}: the "
+                         "advisor is never asked: every episode is autonomous, whatever the advisor")
+        return notes
+
+    @classmethod
     def resolve_static(cls, static, dynamic_values):
         static = super().resolve_static(static, dynamic_values)
         largest = max(int(v) for v in dynamic_values.get("window", [5]))
