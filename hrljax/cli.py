@@ -35,6 +35,8 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("experiment", help="experiment name or path to a .toml file")
     s.add_argument("--set", action="append", default=[], metavar="SECTION.SETTING=VALUE",
                    help="show the experiment as 'run --set' would change it")
+    s.add_argument("--seeds", type=int, default=None, metavar="N", help="replicates per grid cell, as 'run --seeds'")
+    s.add_argument("--seed", type=int, default=None, metavar="S", help="experiment seed, as 'run --seed'")
 
     r = sub.add_parser("run", help="run an experiment and print its convergence table")
     r.add_argument("experiment", help="experiment name (see 'hrljax list') or path to a .toml file")
@@ -104,7 +106,9 @@ def cmd_show(args) -> int:
     from hrljax.experiment.runner import check_reporting, checkpoint_segments
     from hrljax.experiment.spec import COMPONENT_KINDS, load_spec
 
-    spec = load_spec(args.experiment, overrides=args.set)
+    if args.seeds is not None and args.seeds < 1:
+        raise SpecError(f"--seeds {args.seeds}: must be at least 1")
+    spec = load_spec(args.experiment, overrides=args.set, replicates=args.seeds, seed=args.seed)
     grid = resolve(spec)
     check_reporting(spec, grid)  # what run would refuse before compiling
     saved_every = sorted({p[2] for g in grid.groups if (p := checkpoint_segments(g, spec.checkpoint_every))})
@@ -145,11 +149,43 @@ def cmd_show(args) -> int:
                 shown = json.dumps(list(axis.values) if swept else val, default=str)  # an axis: all its values
                 print(f"  {s.name:<20} = {shown:<12} {'(grid axis) ' if swept else ''}{tag}{s.allowed()}"
                       f"{'; ' + s.unit if s.unit else ''}. {s.doc}" + (f" [{s.source}]" if s.source else ""))
-    if spec.claims:
-        print("\nthe paper's numbers:")
-        for c in spec.claims:
-            print(f"  {c.claim}: {c.value:g} ({c.stat}, {c.window}, {c.where or 'all cells'})")
+    show_reporting(spec, grid)
     return 0
+
+
+def show_reporting(spec, grid) -> None:
+    """What the run's tables and figures will hold: the table's metrics and window, the paper's
+    numbers, the comparisons and the figures, each selection with the cells it takes here (a
+    grid narrowed with --set may leave one none: the run then leaves it out and says so)."""
+    def where(sel, what) -> str:
+        if not sel:
+            return "all cells"
+        n = len(grid.select(sel, what))
+        said = ", ".join(f"{k} = {json.dumps(v, default=str)}" for k, v in sel.items())
+        return f"{said}: {n} cell{'s' if n != 1 else ''}" + (" (none here: left out)" if not n else "")
+
+    from hrljax.core import registry
+
+    t = spec.table
+    row = registry.lookup("trial", grid.cells[0].settings["trial.name"]).row if grid.cells else "episode"
+    print(f"\ntables: {', '.join(t.metrics) if t.metrics else 'every metric'}, over all {row}s and the last {t.last}"
+          + "".join(f"; threshold {th.name}: {th.metric} {th.op.replace('_', ' ')} {th.value:g}" for th in t.thresholds)
+          + "".join(f"; ratio {r.name}" for r in t.ratios))
+    if spec.claims:
+        print("the paper's numbers:")
+        for c in spec.claims:
+            print(f"  {c.claim}: {c.value:g} ({c.stat}, {c.window}, {where(c.where, 'paper')})")
+    if spec.compares:
+        print("comparisons:")
+        for c in spec.compares:
+            pool = ", pooled" if c.pool else ""
+            print(f"  {c.label or 'a vs b'}: {', '.join(c.stats)} ({c.window}{pool}); a {where(c.a, 'compare.a')}; "
+                  f"b {where(c.b, 'compare.b')}")
+    if spec.figures:
+        print("figures:")
+        for f in spec.figures:
+            axes = f", x {f.x}, y {f.y}" + (f", facet {f.facet}" if f.facet else "") if f.kind == "heatmap" else ""
+            print(f"  {f.file}: {f.kind} of {f.metric}{axes}; {where(f.where, f'figure {f.name}')}")
 
 
 def cmd_run(args) -> int:

@@ -406,6 +406,13 @@ def test_set_condition_runs_only_the_named_conditions_and_their_runs_are_reused(
         assert main(["show", "mint_kitchen_advice", "--set", f"condition={value}"]) == 2
         err = capsys.readouterr().err
         assert all(w in err for w in words), err
+    assert main(["show", "mint_kitchen_advice", "--seeds", "3", "--set", "condition=rejection only"]) == 0
+    shown = capsys.readouterr().out  # what the tables will hold, and what the narrowed grid leaves out
+    assert "2 cells x 3 replicates = 6 runs" in shown
+    assert ("rejection only vs no input: eval80 (last); a condition = \"rejection only\": 2 cells; "
+            "b condition = \"no input\": 0 cells (none here: left out)") in shown
+    assert "fig3b.png: episodes of eval_reward; trial.eval_policy = \"shared\": 1 cell" in shown
+    assert "tables: eval_reward, reward, advice_given, over all episodes and the last 10; threshold eval80" in shown
     assert main(["show", "q_lambda_bag_shake", "--set", "condition=x"]) == 2
     assert "this experiment has no [[condition]] entries" in capsys.readouterr().err
 
