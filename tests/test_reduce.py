@@ -348,7 +348,7 @@ def test_rows_of_one_value_stay_out_of_holm_and_an_empty_side_gives_no_row():
     assert constant["constant"] and np.isnan(constant["holm_p"])
     assert same_runs["paired_n"] == 6 and same_runs["constant"] and np.isnan(same_runs["holm_p"])
     assert varying["holm_p"] == varying["welch_p"]  # a family of one: Holm leaves it as it is
-    assert any("compare.b" in u and "gone" in u for u in ctx.unmatched)
+    assert "compare 'x vs gone', b (c=gone)" in ctx.unmatched  # named by its label
     text = markdown(ctx, pd.DataFrame(), pd.DataFrame(), table)
     assert "Holm p (of 1)" in text and "- (nothing to test)" in text
     row = next(line for line in text.splitlines() if line.startswith("| x vs y | s"))

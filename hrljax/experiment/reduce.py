@@ -422,8 +422,8 @@ def _window_text(ctx: Context, sub: pd.DataFrame, claim: Claim) -> str:
 def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for comp in ctx.compares:
-        cells_a = ctx.select(comp.a, "compare.a")
-        cells_b = ctx.select(comp.b, "compare.b")
+        cells_a = ctx.select(comp.a, f"compare '{comp.label}', a" if comp.label else "compare.a")
+        cells_b = ctx.select(comp.b, f"compare '{comp.label}', b" if comp.label else "compare.b")
         if not cells_a or not cells_b:  # a side --set narrowed away: under "Left out", not a row of '-'
             continue
         chosen = set(comp.a) | set(comp.b)
@@ -483,11 +483,11 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                 by_rep = _by_replicate(ctx, prs, cell_pairs, col, censor=col == stat) if matched and col in prs else None
                 pt = stats.paired(*by_rep) if by_rep else stats.Paired(0, np.nan, np.nan, np.nan, np.nan)
                 better = ctx.better(stat)
-                improvement = (better or 1) * (ts.mean_a - ts.mean_b) / abs(ts.mean_b) * 100 if ts.mean_b else np.nan
+                improvement = (better or 1) * (ts.mean_a - ts.mean_b) / abs(ts.mean_b) * 100 + 0.0 if ts.mean_b else np.nan  # + 0: no -0.0
                 pp = comp.paper.get(stat, {})
                 paper_imp = np.nan
                 if "a" in pp and "b" in pp and pp["b"]:
-                    paper_imp = (better or 1) * (pp["a"] - pp["b"]) / abs(pp["b"]) * 100
+                    paper_imp = (better or 1) * (pp["a"] - pp["b"]) / abs(pp["b"]) * 100 + 0.0
                 rows.append({
                     "label": comp.label, "a": name_a, "b": name_b, "within": within,
                     "stat": stat, "window": comp.window if col != stat else "",
