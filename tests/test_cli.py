@@ -52,6 +52,15 @@ BAD = [
 ]
 
 
+def tiny_bag_file(tmp_path, env: str, learner: str, rest: str = "") -> Path:
+    """A two-run, three-episode Q(lambda) bag experiment file with these [env] and [learner]
+    lines and the sections ``rest`` (figures, claims) after them."""
+    f = tmp_path / "tiny.toml"
+    f.write_text(f'[experiment]\nreplicates = 2\n[env]\nname = "bag_shake"\n{env}\n[learner]\nname = "q_lambda"\n'
+                 f'{learner}\n[trial]\nname = "episodic"\nepisodes = 3\n{rest}')
+    return f
+
+
 def saved_figures(monkeypatch, read):
     """What ``read(fig)`` finds in each figure saved while the test runs, by file name."""
     from matplotlib.figure import Figure
@@ -551,11 +560,9 @@ def test_a_heatmap_title_names_its_selection_and_facets_keep_the_grid_order(tmp_
     """A heatmap with a ``where`` drew only those cells under a title naming the whole grid (a
     reader took noise-0 squares for a pool over noise); facets came in string order (10 before 8)."""
     drawn = saved_figures(monkeypatch, lambda fig: (fig.get_suptitle(), [ax.get_title() for ax in fig.axes]))
-    f = tmp_path / "hm.toml"
-    f.write_text('[experiment]\nreplicates = 2\n[env]\nname = "bag_shake"\nmax_actions = [8, 10]\n[learner]\n'
-                 'name = "q_lambda"\ngamma = [0.5, 0.9]\nlambda = [0.5, 0.9]\n[trial]\nname = "episodic"\nepisodes = 3\n'
-                 '[[figure]]\nname = "hm"\nkind = "heatmap"\nmetric = "reward"\nx = "learner.gamma"\n'
-                 'y = "learner.alpha"\nfacet = "env.max_actions"\nwhere = { "learner.lambda" = 0.9 }\n')
+    f = tiny_bag_file(tmp_path, "max_actions = [8, 10]", "gamma = [0.5, 0.9]\nlambda = [0.5, 0.9]",
+                      '[[figure]]\nname = "hm"\nkind = "heatmap"\nmetric = "reward"\nx = "learner.gamma"\n'
+                      'y = "learner.alpha"\nfacet = "env.max_actions"\nwhere = { "learner.lambda" = 0.9 }\n')
     assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o")]) == 0
     title, panels = drawn["hm.png"]
     assert "mean over runs (2 per cell); learner.lambda=0.9" in title
@@ -567,11 +574,9 @@ def test_a_heatmap_of_a_share_spans_zero_to_one(tmp_path, monkeypatch):
     [0, 1] whatever its cells hold; a data-driven scale made an OPCR of 0 everywhere a scale
     from -0.05 to 0.05 and stretched 0.38-0.45 over the whole colour map."""
     clims = saved_figures(monkeypatch, lambda fig: [im.get_clim() for ax in fig.axes for im in ax.get_images()])
-    f = tmp_path / "hm.toml"
-    f.write_text('[experiment]\nreplicates = 2\n[env]\nname = "bag_shake"\nmax_actions = 10\n[learner]\n'
-                 'name = "q_lambda"\ngamma = [0.5, 0.9]\n[trial]\nname = "episodic"\nepisodes = 3\n'
-                 '[[figure]]\nname = "hm"\nkind = "heatmap"\nmetric = "success"\nx = "learner.alpha"\n'
-                 'y = "learner.gamma"\n')
+    f = tiny_bag_file(tmp_path, "max_actions = 10", "gamma = [0.5, 0.9]",
+                      '[[figure]]\nname = "hm"\nkind = "heatmap"\nmetric = "success"\nx = "learner.alpha"\n'
+                      'y = "learner.gamma"\n')
     assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o")]) == 0
     assert clims["hm.png"] == [(0.0, 1.0)]
 

@@ -144,9 +144,9 @@ def grid_base(grid: Grid) -> str:
 
 def extension(old: dict[str, Any], grid: Grid) -> bool | str:
     """Where ``grid`` may reuse the runs of a folder whose spec.json record is ``old``: True
-    (the runner counts the cells with runs on disk, which earlier sessions than ``old``'s may
-    have added); else, in words, why it may not (another seed, input file or version, no cell in common, or a shared cell whose
-    run keys differ: another ``pair_over``)."""
+    (the runner counts the cells with runs on disk, which sessions before ``old``'s may have
+    added); else, in words, why it may not (another seed, input file or version, no cell in
+    common, or a shared cell whose run keys differ: another ``pair_over``)."""
     if old.get("seed") != grid.spec.seed:
         return f"it was made with seed {old.get('seed')}, this run has seed {grid.spec.seed} (--seed)"
     if [list(f) for f in old.get("files", [])] != [list(f) for f in input_files(grid)]:
