@@ -409,6 +409,11 @@ def test_set_condition_runs_only_the_named_conditions_and_their_runs_are_reused(
     assert main([*args, 'condition=["no input", "rejection only", "suggestions p=1.0"]']) == 0
     err = " ".join(capsys.readouterr().err.split())  # the console wraps its lines
     assert "2 of this grid's 3 cells have runs there, which they keep, 1 is new" in err, err
+    assert "holds the results of experiment" not in err
+    assert main(["run", "mint_kitchen_feedback", *args[2:-1]]) == 0  # another experiment's folder, sharing "no input"
+    err = " ".join(capsys.readouterr().err.split())
+    assert "1 of this grid's 5 cells has runs there" in err, err
+    assert "holds the results of experiment 'mint_kitchen_advice'; its tables and figures will be this one's" in err
     for value, words in (("rejection", ["no condition is named 'rejection'", "did you mean 'rejection only'"]),
                          ("[1]", ["give a condition's name or a list of them", "its conditions: no input, rejection only"]),
                          ('["no input", "no input"]', ["--set condition lists 'no input' twice"])):

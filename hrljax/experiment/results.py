@@ -251,9 +251,9 @@ class ResultStore:
         spec_path = self.out / SPEC
         self.extends = False  # a folder made with other cells, whose runs this grid reuses
         # (extension() gives that, or why the folder cannot be reused)
-        self._old_record: dict = {}  # the folder's spec.json before this run (which figures it wrote)
+        self.old_record: dict = {}  # the folder's spec.json before this run (which figures it wrote)
         if spec_path.exists():
-            old = self._old_record = json.loads(spec_path.read_text())
+            old = self.old_record = json.loads(spec_path.read_text())
             if old.get("identity") != identity:
                 kept = [*(self.out / DONE).glob("part-*.parquet"), *(self.out / PARTIAL).glob("*")]
                 if not fresh and not kept:
@@ -293,7 +293,7 @@ class ResultStore:
         stopped before it writes new ones (killed, its terminal closed) would otherwise leave
         tables that read as this folder's and miss its newest runs. ``meta.json`` stays (it
         records the earlier sessions); ``hrljax table DIR`` writes the tables of what is saved."""
-        for name in (*TABLES, *figure_files(self._old_record), *figure_files(self._record)):
+        for name in (*TABLES, *figure_files(self.old_record), *figure_files(self._record)):
             (self.out / name).unlink(missing_ok=True)
 
     def _drop_orphans(self) -> None:

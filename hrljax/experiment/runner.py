@@ -549,9 +549,14 @@ def run_experiment(spec: ExperimentSpec | str | Path, opts: RunOptions | None = 
     if store.extends:  # counted from the runs on disk: earlier sessions may have run other cells
         on_disk = {cell_id for cell_id, _ in done}
         shared, left = len(ids & on_disk), len(on_disk - ids)
-        progress.log(f"  note: {out} was made with other cells; {shared} of this grid's {len(ids)} cells have runs "
+        progress.log(f"  note: {out} was made with other cells; {shared} of this grid's {len(ids)} cells "
+                     f"{'has' if shared == 1 else 'have'} runs "
                      f"there, which they keep, {len(ids) - shared} {'is' if len(ids) - shared == 1 else 'are'} new"
                      + (f", and runs of {left} other cells stay on disk, out of these tables" if left else ""))
+        made_as = store.old_record.get("name")
+        if made_as and made_as != spec.name:  # another experiment's cells, reused where they are the same
+            progress.log(f"  note: {out} holds the results of experiment '{made_as}'; its tables and figures "
+                         f"will be this one's, '{spec.name}'")
     if result.skipped_runs:
         made_by = store.earlier_commits() - {environment["git_commit"]}
         if made_by:
