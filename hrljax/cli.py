@@ -218,8 +218,8 @@ def cmd_run(args) -> int:
         again = ("rerun the same command without --fresh (which would delete them) to compute only the rest"
                  if args.fresh else "rerun the same command to compute only the rest")
         if isinstance(stop, Interrupted) and stop.done == stop.total:  # stopped while writing the tables
-            held, again, tables = (f"all {stop.total} runs are saved in {stop.out}, its tables are not written",
-                                   f"'hrljax table {stop.out}' writes them", "")
+            held, again, tables = (f"all {stop.total} runs are saved in {stop.out}, its tables and figures are "
+                                   f"not all written", f"'hrljax table {stop.out}' writes them", "")
         print(f"\ninterrupted: {held}; {again}{tables}", file=sys.stderr)
         return 130
     text = (result.out / "summary.md").read_text()

@@ -138,7 +138,7 @@ def test_ctrl_c_says_how_many_runs_are_saved(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(reduce, "write_summary", stop)
     assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o")]) == 130
     err = capsys.readouterr().err
-    assert f"interrupted: all 2 runs are saved in {tmp_path / 'o'}, its tables are not written; 'hrljax table" in err
+    assert f"interrupted: all 2 runs are saved in {tmp_path / 'o'}, its tables and figures are not all written" in err
     assert "nothing was run" not in err and "compute only the rest" not in err
 
 
@@ -420,6 +420,8 @@ def test_set_condition_runs_only_the_named_conditions_and_their_runs_are_reused(
         assert main(["show", "mint_kitchen_advice", "--set", f"condition={value}"]) == 2
         err = capsys.readouterr().err
         assert all(w in err for w in words), err
+    assert main(["show", "mint_kitchen_advice", "--set", "condition=suggestions p=0.2"]) == 0  # a name with '='
+    assert "axis condition: [\"suggestions p=0.2\"]" in capsys.readouterr().out
     assert main(["show", "mint_kitchen_advice", "--seeds", "3", "--set", "condition=rejection only"]) == 0
     shown = capsys.readouterr().out  # what the tables will hold, and what the narrowed grid leaves out
     assert "2 cells x 3 replicates = 6 runs" in shown
@@ -571,6 +573,11 @@ def test_a_heatmap_title_names_its_selection_and_facets_keep_the_grid_order(tmp_
     assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o")]) == 0
     title, panels = drawn["hm.png"]
     assert "mean over runs (2 per cell); learner.lambda=0.9" in title
+    from matplotlib.figure import Figure
+
+    from hrljax.experiment.plots import line_width
+
+    assert max(map(len, title.split("\n"))) <= line_width(Figure(figsize=(3.6 * 2 + 1.2, 1)), 10)  # wrapped, not cut
     assert panels[:2] == ["env.max_actions = 8", "env.max_actions = 10"]
 
 

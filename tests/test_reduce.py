@@ -428,3 +428,13 @@ def test_a_pooled_comparison_of_a_folder_still_running_pools_the_same_part_of_th
     full = pd.concat([prs, prs[prs["cell"] == 3].assign(cell=1), prs[prs["cell"] == 3].assign(cell=2)])
     [row] = compare_table(ctx, full).to_dict("records")
     assert row["within"] == "pooled over 3 and 3 cells" and row["n_a"] == 15
+    # cell 1 partly run (replicates 0 and 1): its pair's cell 4 is pooled with those two runs only,
+    # so that both sides weigh every pair alike, as the paired test beside them does
+    part = full[(full["cell"] != 1) | (full["replicate"] < 2)]
+    [row] = compare_table(ctx, part).to_dict("records")
+    assert row["within"] == "pooled over 3 and 3 cells; of partly run cells, the replicates both cells of a pair have"
+    assert (row["n_a"], row["n_b"], row["paired_n"]) == (12, 12, 12)
+    keep = part[(part["cell"] != 4) | (part["replicate"] < 2)]
+    x = keep.set_index("cell")["r:all"]
+    assert row["mean_a"] == pytest.approx(x.loc[[0, 1, 2]].mean()) and row["mean_b"] == pytest.approx(x.loc[[3, 4, 5]].mean())
+    assert row["welch_p"] == pytest.approx(sps.ttest_ind(x.loc[[0, 1, 2]], x.loc[[3, 4, 5]], equal_var=False).pvalue)

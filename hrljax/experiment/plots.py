@@ -381,12 +381,13 @@ def heatmap(ctx, prs: pd.DataFrame, fig_spec, column: str) -> None:
         if facet is not None:
             ax.set_title(f"{fig_spec.facet} = {facet}", fontsize=9)
     fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.85, label=f"{fig_spec.metric} ({fig_spec.window})")
-    others = len(cells) // max(1, len(values))
+    # cells a square averages, counted from the runs drawn (a folder still running has fewer)
+    others = int(sub.groupby([c for c in (fig_spec.facet, fig_spec.y, fig_spec.x) if c])["cell"].nunique().max())
     note = f", averaged over {others} cells of the other axes" if others > 1 else ""
     chosen = "; " + selection_text(fig_spec.where) if fig_spec.where else ""  # the cells drawn, not the grid's
-    fig.suptitle((fig_spec.title or fig_spec.metric) + f": mean over runs ({ctx.record['replicates']} per cell{note})"
-                 + chosen
-                 + settings_line(ctx, fig, 10, lines=3), fontsize=10)
+    head = (fig_spec.title or fig_spec.metric) + f": mean over runs ({ctx.record['replicates']} per cell{note})" + chosen
+    head = "\n".join(textwrap.wrap(head, line_width(fig, 10), break_on_hyphens=False))  # not cut at the edges
+    fig.suptitle(head + settings_line(ctx, fig, 10, lines=3), fontsize=10)
     fig.savefig(ctx.out / fig_spec.file, dpi=120)
 
 

@@ -452,12 +452,18 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
             if (len(cells_a), len(cells_b)) != (n_a, n_b):
                 within += (f" (of {n_a} and {n_b}: the others have no runs yet"
                            + (", nor the cells they match" if one_to_one else "") + ")")
+            if one_to_one:  # and of a cell partly run, the replicates its matched cell has too
+                cmp_prs = _common_runs(prs, [(ca["index"], cb["index"]) for ca, cb, _ in matches])
+                if len(cmp_prs) < prs["cell"].isin([c["index"] for c in cells_a + cells_b]).sum():
+                    within += "; of partly run cells, the replicates both cells of a pair have"
             pairs = [([c["index"] for c in cells_a], [c["index"] for c in cells_b], _describe(comp.a),
                       _describe(comp.b), within,
                       [(ca["index"], cb["index"]) for ca, cb, _ in matches] if one_to_one else [])]
         else:
             pairs = [([ca["index"]], [cb["index"]], _describe(ca["label"]), _describe(cb["label"]),
                       _describe(key) if key else "", [(ca["index"], cb["index"])]) for ca, cb, key in matches]
+        if not (comp.pool and pairs[0][5]):
+            cmp_prs = prs  # the runs this comparison reads
         for ia, ib, name_a, name_b, within, cell_pairs in pairs:
             # run r of cell a and run r of its matched cell b saw the same random numbers
             # (folders made before key_id was recorded: never)
@@ -466,21 +472,23 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                 for x, y in cell_pairs)
             for stat in comp.stats:
                 col = stat_column(ctx, stat, comp.window)
-                a = prs.loc[prs["cell"].isin(ia) & ~prs["nonfinite"], col] if col in prs else []
-                b = prs.loc[prs["cell"].isin(ib) & ~prs["nonfinite"], col] if col in prs else []
+                a = cmp_prs.loc[cmp_prs["cell"].isin(ia) & ~cmp_prs["nonfinite"], col] if col in cmp_prs else []
+                b = cmp_prs.loc[cmp_prs["cell"].isin(ib) & ~cmp_prs["nonfinite"], col] if col in cmp_prs else []
                 never = (int(np.isinf(np.asarray(a, float)).sum()), int(np.isinf(np.asarray(b, float)).sum()))
                 if col == stat and len(a) and len(b):
                     # episodes to a threshold: a run that never reaches it is censored at
                     # one episode past the end of its own cell, so the tests count it as the
                     # slowest of that cell
-                    a, b = (_censored(prs, ids, col) for ids in (ia, ib))
+                    a, b = (_censored(cmp_prs, ids, col) for ids in (ia, ib))
                 # the tests see one value per independent draw: runs of pooled cells that share
                 # their run keys (pair_over) are averaged, the means and counts stay per run
                 fa, fb = (np.asarray(x, float)[np.isfinite(np.asarray(x, float))] for x in (a, b))
-                ts = dataclasses.replace(stats.two_sample(_per_draw(ctx, prs, ia, a), _per_draw(ctx, prs, ib, b)),
+                ts = dataclasses.replace(stats.two_sample(_per_draw(ctx, cmp_prs, ia, a),
+                                                          _per_draw(ctx, cmp_prs, ib, b)),
                                          mean_a=float(fa.mean()) if len(fa) else np.nan,
                                          mean_b=float(fb.mean()) if len(fb) else np.nan, n_a=len(fa), n_b=len(fb))
-                by_rep = _by_replicate(ctx, prs, cell_pairs, col, censor=col == stat) if matched and col in prs else None
+                by_rep = (_by_replicate(ctx, cmp_prs, cell_pairs, col, censor=col == stat)
+                          if matched and col in cmp_prs else None)
                 pt = stats.paired(*by_rep) if by_rep else stats.Paired(0, np.nan, np.nan, np.nan, np.nan)
                 better = ctx.better(stat)
                 improvement = (better or 1) * (ts.mean_a - ts.mean_b) / abs(ts.mean_b) * 100 + 0.0 if ts.mean_b else np.nan  # + 0: no -0.0
@@ -558,6 +566,19 @@ def _by_replicate(ctx: Context, prs: pd.DataFrame, cell_pairs: list[tuple[int, i
     draw = np.repeat(_draw_of(ctx, xs), table.shape[1])  # the pair's cells share their key_id
     rep = np.tile(np.arange(table.shape[1]), len(xs))
     return _mean_per_draw(draw[both], rep[both], a=a[both], b=b[both])
+
+
+def _common_runs(prs: pd.DataFrame, cell_pairs: list[tuple[int, int]]) -> pd.DataFrame:
+    """The rows of ``prs`` of the pairs' cells whose replicate both cells of their pair ran: in
+    a folder still running, a cell partly run is pooled with as many runs as its matched cell
+    (else the sides weigh their cells differently). ``prs`` itself where no pair differs."""
+    reps = prs.groupby("cell")["replicate"].agg(frozenset)
+    none = frozenset()
+    pairs = [(x, y, reps.get(x, none), reps.get(y, none)) for x, y in cell_pairs]
+    if all(rx == ry for _, _, rx, ry in pairs):
+        return prs
+    keep = [(c, r) for x, y, rx, ry in pairs for r in rx & ry for c in (x, y)]
+    return prs[pd.MultiIndex.from_arrays([prs["cell"], prs["replicate"]]).isin(keep)]
 
 
 def _censored(prs: pd.DataFrame, cells: list[int], col: str, finite_only: bool = True) -> np.ndarray:

@@ -233,6 +233,8 @@ def apply_override(raw: dict, item: str) -> str:
     if "=" not in item:
         raise SpecError(f"--set {item!r}: expected SECTION.SETTING=VALUE, e.g. learner.alpha=0.1")
     path, text = item.split("=", 1)
+    if path.strip() == "condition" and text.strip() and text.strip()[0] not in "[\"'":
+        return set_override(raw, path, text.strip())  # a bare name, which may hold '=' ("suggestions p=0.2")
     return set_override(raw, path, parse_value(text.strip(), path.strip()))
 
 
