@@ -919,3 +919,24 @@ def test_curves_name_up_to_30_cells_and_say_when_they_cannot(tmp_path, monkeypat
         entries, title = got["curves.png"]
         assert (entries, "no legend for" in title) == ((16, False) if n == 16 else (0, True)), title
         assert n == 16 or "no legend for 31 cells" in title
+
+
+def test_curves_of_a_folder_still_running_style_the_cells_drawn(tmp_path, monkeypatch):
+    """A folder with runs of only some cells: their curves were coloured among all the grid's
+    cells (3 of 48 came out in three near-identical purples, and a paper line took the colour
+    of a cell not drawn); now among the cells drawn, which here differ in one axis only."""
+    from matplotlib.colors import to_hex
+
+    from hrljax.experiment import plots
+    from hrljax.experiment.reduce import Context
+
+    lines = saved_figures(monkeypatch, lambda fig: [(to_hex(ln.get_color()), ln.get_marker())
+                                                    for ln in fig.axes[0].get_lines() if ln.get_label()[:1] != "_"])
+    f = tiny_bag_file(tmp_path, "max_actions = 10", "alpha = [0.05, 0.1]\ngamma = [0.5, 0.9]")
+    assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o")]) == 0
+    assert len({c for c, _ in lines["curves.png"]}) == 2 and {m for _, m in lines["curves.png"]} == {"o", "s"}
+    ctx = Context.load(tmp_path / "o")
+    runs = ctx.runs()
+    some = runs[runs["cell"].isin([c["index"] for c in ctx.select({"learner.alpha": 0.05}, "test")])]
+    plots.learning_curves(ctx, some, path=tmp_path / "some.png")
+    assert len({c for c, _ in lines["some.png"]}) == 2 and {m for _, m in lines["some.png"]} == {"None"}

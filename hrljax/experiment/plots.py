@@ -264,6 +264,8 @@ def settings_line(ctx, fig=None, fontsize: float = 10, lines: int = 1) -> str:
 def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
     """One ``[[figure]]`` of an experiment (see :class:`hrljax.experiment.spec.Figure`)."""
     cells = ctx.select(fig_spec.where, f"figure '{fig_spec.name}'") if fig_spec.where else ctx.cells
+    have = set(runs["cell"].unique())  # a folder still running: only the cells with runs
+    cells = [c for c in cells if c["index"] in have] or cells
     colour, marker, key = cell_styles(cells)  # within the figure, whatever the rest of the grid
     fig = Figure(figsize=(7.5, 4.2))
     ax = fig.subplots()
@@ -399,12 +401,13 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
     nrow = int(np.ceil(len(metrics) / ncol))
     fig = Figure(figsize=(5.2 * ncol, 3.6 * nrow))
     axes = fig.subplots(nrow, ncol, squeeze=False)
-    cells = ctx.cells
+    have = set(runs["cell"].unique())  # a folder still running: the cells with runs, styled among themselves
+    cells = [c for c in ctx.cells if c["index"] in have] or ctx.cells
     colour, marker, key = cell_styles(cells)
     any_means = any_thresholds = False  # which paper marks the title's key needs
     for ax, m in zip(axes.flat, metrics):
         draw_bands(ax, episode_bands(runs, m), cells, colour, marker=marker)
-        means, thresholds = draw_claims(ax, ctx, m, colour, int(runs["episode"].max()))
+        means, thresholds = draw_claims(ax, ctx, m, colour, int(runs["episode"].max()), cells)
         any_means, any_thresholds = any_means or means, any_thresholds or thresholds
         unit = ctx.metric_info.get(m, {}).get("unit")
         ax.set_title(m + (f" ({unit})" if unit else ""), fontsize=10)
