@@ -438,3 +438,14 @@ def test_a_pooled_comparison_of_a_folder_still_running_pools_the_same_part_of_th
     x = keep.set_index("cell")["r:all"]
     assert row["mean_a"] == pytest.approx(x.loc[[0, 1, 2]].mean()) and row["mean_b"] == pytest.approx(x.loc[[3, 4, 5]].mean())
     assert row["welch_p"] == pytest.approx(sps.ttest_ind(x.loc[[0, 1, 2]], x.loc[[3, 4, 5]], equal_var=False).pvalue)
+
+
+def test_a_boolean_setting_is_spelled_as_typed_everywhere():
+    """Tables and legends printed learner.backup=True where show, --set and figure titles say
+    true: one spelling (reduce.setting_text) for all of them."""
+    from hrljax.experiment.plots import cell_label, selection_text
+    from hrljax.experiment.reduce import _describe
+
+    label = {"learner.backup": True, "advisor.noise": 0.3, "condition": "lazy", "learner.adaptive": np.bool_(False)}
+    want = "learner.backup=true, advisor.noise=0.3, condition=lazy, learner.adaptive=false"
+    assert _describe(label) == cell_label({"label": label}) == selection_text(label) == want

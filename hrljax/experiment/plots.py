@@ -23,6 +23,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 from matplotlib.ticker import MaxNLocator
 
+from hrljax.experiment.reduce import setting_text
 from hrljax.experiment.results import CURVES
 
 # Figures are built with matplotlib's object API (no pyplot), so writing them needs no GUI
@@ -107,13 +108,13 @@ def runs_per_cell(ctx) -> str:
 
 
 def cell_label(cell, omit=()) -> str:
-    return ", ".join(f"{k}={v}" for k, v in cell["label"].items() if v is not None and k not in omit) or "ours"
+    return ", ".join(setting_text(k, v) for k, v in cell["label"].items() if v is not None and k not in omit) or "ours"
 
 
 def selection_text(where: dict) -> str:
     """A figure's ``where`` for its title ("advisor.noise=0.0, learner.backup=false"): the grid
     line under it names every value run, so the values drawn must be said."""
-    return ", ".join(f"{k}={str(v).lower() if isinstance(v, bool) else v}" for k, v in where.items())
+    return ", ".join(setting_text(k, v) for k, v in where.items())
 
 
 def mark_row_spans(ax, ctx) -> None:

@@ -607,8 +607,14 @@ def _label(v) -> str:
     return v if isinstance(v, str) else f"{v:g}"
 
 
+def setting_text(k: str, v: Any) -> str:
+    """``k=v`` as one would type it after ``--set`` (a boolean as ``true``, not ``True``): the
+    one spelling of a setting's value in tables, figure titles and legends."""
+    return f"{k}={str(v).lower() if isinstance(v, (bool, np.bool_)) else v}"
+
+
 def _describe(label: dict[str, Any]) -> str:
-    return ", ".join(f"{k}={v}" for k, v in label.items() if v is not None) or "all"
+    return ", ".join(setting_text(k, v) for k, v in label.items() if v is not None) or "all"
 
 
 # -- formatting ---------------------------------------------------------------------------
