@@ -363,6 +363,9 @@ def test_a_set_that_conditions_also_set_is_refused(capsys):
     err = capsys.readouterr().err
     assert "--set advisor.p_suggest: condition 'suggestions p=1.0' sets advisor.p_suggest itself" in err
     assert main(["show", "mint_kitchen_advice", "--set", "advisor.p_feedback=0.5"]) == 0  # no condition sets it
+    assert main(["show", "mint_kitchen_advice", "--set", "advisor.p_suggest=0.5",
+                 "--set", "condition=suggestions p=1.0"]) == 2  # kept alone: no other condition to change
+    assert "so --set would change nothing in it" in capsys.readouterr().err
 
 
 def test_a_component_swapped_with_set_names_the_file_as_the_source_of_what_it_lacks(capsys):

@@ -237,10 +237,12 @@ def resolve(spec: ExperimentSpec) -> Grid:
                 overridden = [p for p in (f"{kind}.{key}", *(f"{kind}.{c}.{key}" for c in choices[kind]))
                               if p in spec.set_paths]
                 if overridden:  # a condition's value wins over its section's: --set would miss this condition
+                    others = ("only the other conditions" if len(spec.conditions) > 1
+                              else "nothing in it")  # --set condition=NAME may have kept it alone
                     raise SpecError(f"--set {overridden[0]}: condition '{cond['name']}' sets {kind}.{key} itself, "
-                                    "and a condition's value wins over its section's, so --set would change only "
-                                    "the other conditions; to change it in every condition, edit the conditions "
-                                    "in a copy of the experiment file")
+                                    f"and a condition's value wins over its section's, so --set would change {others}; "
+                                    "to change it in every condition, edit the conditions in a copy of the "
+                                    "experiment file")
                 having = [t for t in choices[kind] if key in registry.lookup(kind, t).schema]
                 if not having:
                     setting_for(registry.lookup(kind, choices[kind][0]).schema, key, path, f"{kind} '{choices[kind][0]}'")
