@@ -129,6 +129,19 @@ def test_ctrl_c_says_how_many_runs_are_saved(tmp_path, monkeypatch, capsys):
     calls.clear()  # the same, run with --fresh: the same command again would delete what is saved
     assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o"), "--chunk-size", "1", "--fresh"]) == 130
     assert "rerun the same command without --fresh (which would delete them)" in capsys.readouterr().err
+    monkeypatch.undo()  # a Ctrl-C that a callback swallowed (JAX's gc callback while compiling) still stops the run
+    from hrljax.experiment.runner import CTRL_C
+
+    def swallowed(self, *args):
+        try:
+            CTRL_C.handler(None, None)
+        except KeyboardInterrupt:
+            pass  # as "Exception ignored in: <function _xla_gc_callback ...>" does
+        return write(self, *args)
+
+    monkeypatch.setattr(ResultStore, "write_chunk", swallowed)
+    assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "s"), "--chunk-size", "1"]) == 130
+    assert f"interrupted: 1 of 2 runs are saved in {tmp_path / 's'}" in capsys.readouterr().err
     monkeypatch.undo()  # every run saved, then Ctrl-C while the tables are written: nothing is left to run
     from hrljax.experiment import reduce
 

@@ -24,7 +24,9 @@ from __future__ import annotations
 import json
 import math
 import os
+import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -106,6 +108,40 @@ class Interrupted(KeyboardInterrupt):
     def __init__(self, out: Path, done: int, total: int, partial: bool):
         super().__init__(f"{done} of {total} runs saved in {out}")
         self.out, self.done, self.total, self.partial = out, done, total, partial
+
+
+class _CtrlC:
+    """Ctrl-C that is not lost: Python raises KeyboardInterrupt wherever the main thread is, and
+    where that is a callback whose exceptions are ignored (JAX's garbage-collection callback,
+    while compiling) the run went on. This handler also remembers it, and :meth:`check`, at the
+    points between programs and chunks, raises it again."""
+
+    def __init__(self):
+        self.seen = threading.Event()
+
+    def handler(self, signum, frame):
+        self.seen.set()
+        raise KeyboardInterrupt
+
+    def check(self) -> None:
+        if self.seen.is_set():
+            raise KeyboardInterrupt
+
+    def __enter__(self):
+        self.seen.clear()
+        self.previous = None
+        if threading.current_thread() is threading.main_thread() and \
+                signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # not a notebook's or caller's own
+            self.previous = signal.signal(signal.SIGINT, self.handler)
+        return self
+
+    def __exit__(self, *exc):
+        if self.previous is not None:
+            signal.signal(signal.SIGINT, self.previous)
+        return False
+
+
+CTRL_C = _CtrlC()
 
 
 @dataclass
@@ -474,6 +510,7 @@ def run_group(grid: Grid, group: Group, todo: list[tuple[int, int]], pieces, mes
     bounds = [(0, first_n)] if first_n else []
     bounds += [(start, min(size, len(inputs) - start)) for start in range(first_n, len(inputs), size)]
     for start, n in bounds:
+        CTRL_C.check()  # one that a callback swallowed while compiling or writing
         t0 = time.perf_counter()
         host = inputs.chunk(start, size, n)
         if pieces is None:
@@ -566,11 +603,12 @@ def run_experiment(spec: ExperimentSpec | str | Path, opts: RunOptions | None = 
     if total and jax.process_index() == 0:
         store.drop_tables()
     try:
-        with progress.bar(total) as bar:
+        with CTRL_C, progress.bar(total) as bar:
             for group, todo, pieces in zip(grid.groups, todo_by_group, segments):
                 if todo:
                     run_group(grid, group, todo, pieces, mesh, store, opts, spec.min_chunk_cpu, bar, progress.log,
                               result)
+            CTRL_C.check()
     except KeyboardInterrupt:  # Ctrl-C: what is safe in the folder, for the message
         partial = any(store.partial_dir.glob("*.npz")) if store.partial_dir.exists() else False
         ours = {(c.cell_id, r) for c in grid.cells for r in range(grid.replicates)}  # not the folder's other runs
