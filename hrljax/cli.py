@@ -16,6 +16,7 @@ naming the setting and what is allowed, and exits with status 2.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
@@ -301,15 +302,21 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
     streams = sys.stdout, sys.stderr
+    ctrl_c = contextlib.nullcontext()
     if args.command == "run":  # long work that writes a folder: finish it if the reader goes
         sys.stdout, sys.stderr = _ReaderMayGo(sys.stdout), _ReaderMayGo(sys.stderr)
+        from hrljax.core.ctrl_c import CTRL_C as ctrl_c  # held before JAX is imported: no Ctrl-C is lost
     try:
-        code = COMMANDS[args.command](args)
+        with ctrl_c:
+            code = COMMANDS[args.command](args)
         sys.stdout.flush()  # a closed pipe shows here, inside the handler below, not at exit
         return code
     except HrljaxError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # before the run began (loading, importing JAX); once it runs, cmd_run says what is saved
+        print("\ninterrupted: nothing was run", file=sys.stderr)
+        return 130
     except BrokenPipeError:  # `hrljax list | head`: the reader has gone; say nothing more
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141

@@ -130,7 +130,7 @@ def test_ctrl_c_says_how_many_runs_are_saved(tmp_path, monkeypatch, capsys):
     assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o"), "--chunk-size", "1", "--fresh"]) == 130
     assert "rerun the same command without --fresh (which would delete them)" in capsys.readouterr().err
     monkeypatch.undo()  # a Ctrl-C that a callback swallowed (JAX's gc callback while compiling) still stops the run
-    from hrljax.experiment.runner import CTRL_C
+    from hrljax.core.ctrl_c import CTRL_C
 
     def swallowed(self, *args):
         try:
@@ -956,3 +956,33 @@ def test_curves_of_a_folder_still_running_style_the_cells_drawn(tmp_path, monkey
     some = runs[runs["cell"].isin([c["index"] for c in ctx.select({"learner.alpha": 0.05}, "test")])]
     plots.learning_curves(ctx, some, path=tmp_path / "some.png")
     assert len({c for c, _ in lines["some.png"]}) == 2 and {m for _, m in lines["some.png"]} == {"None"}
+
+
+def test_ctrl_c_latch_restores_the_handlers_and_hides_only_the_ctrl_c_it_raises_again():
+    """While held (the CLI's run, run_experiment), SIGINT goes to the latch, which remembers a
+    Ctrl-C a callback swallowed and hides that one's 'Exception ignored' report; other reports
+    pass; on leaving, Python's handler and hook are back."""
+    import signal
+    import sys
+    from types import SimpleNamespace
+
+    from hrljax.core.ctrl_c import CTRL_C
+
+    before, hook = signal.getsignal(signal.SIGINT), sys.unraisablehook
+    seen = []
+    sys.unraisablehook = seen.append
+    try:
+        with CTRL_C, CTRL_C:  # nested: the inner one changes nothing
+            if before is signal.default_int_handler:
+                assert signal.getsignal(signal.SIGINT) == CTRL_C.handler
+            sys.unraisablehook(SimpleNamespace(exc_value=KeyboardInterrupt()))
+            sys.unraisablehook(SimpleNamespace(exc_value=ValueError("x")))
+            with pytest.raises(KeyboardInterrupt):
+                CTRL_C.handler(signal.SIGINT, None)
+            with pytest.raises(KeyboardInterrupt):
+                CTRL_C.check()  # raised again where the run looks
+        assert signal.getsignal(signal.SIGINT) is before and sys.unraisablehook == seen.append
+        if before is signal.default_int_handler:
+            assert [type(u.exc_value) for u in seen] == [ValueError]
+    finally:
+        sys.unraisablehook = hook

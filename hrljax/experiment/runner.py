@@ -24,9 +24,7 @@ from __future__ import annotations
 import json
 import math
 import os
-import signal
 import sys
-import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,6 +37,7 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from hrljax.core import keys
+from hrljax.core.ctrl_c import CTRL_C
 from hrljax.core.errors import SpecError, did_you_mean
 from hrljax.experiment.cache import enable_compilation_cache
 from hrljax.experiment.grid import Grid, Group, resolve
@@ -108,40 +107,6 @@ class Interrupted(KeyboardInterrupt):
     def __init__(self, out: Path, done: int, total: int, partial: bool):
         super().__init__(f"{done} of {total} runs saved in {out}")
         self.out, self.done, self.total, self.partial = out, done, total, partial
-
-
-class _CtrlC:
-    """Ctrl-C that is not lost: Python raises KeyboardInterrupt wherever the main thread is, and
-    where that is a callback whose exceptions are ignored (JAX's garbage-collection callback,
-    while compiling) the run went on. This handler also remembers it, and :meth:`check`, at the
-    points between programs and chunks, raises it again."""
-
-    def __init__(self):
-        self.seen = threading.Event()
-
-    def handler(self, signum, frame):
-        self.seen.set()
-        raise KeyboardInterrupt
-
-    def check(self) -> None:
-        if self.seen.is_set():
-            raise KeyboardInterrupt
-
-    def __enter__(self):
-        self.seen.clear()
-        self.previous = None
-        if threading.current_thread() is threading.main_thread() and \
-                signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # not a notebook's or caller's own
-            self.previous = signal.signal(signal.SIGINT, self.handler)
-        return self
-
-    def __exit__(self, *exc):
-        if self.previous is not None:
-            signal.signal(signal.SIGINT, self.previous)
-        return False
-
-
-CTRL_C = _CtrlC()
 
 
 @dataclass
