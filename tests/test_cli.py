@@ -956,6 +956,9 @@ def test_curves_of_a_folder_still_running_style_the_cells_drawn(tmp_path, monkey
     some = runs[runs["cell"].isin([c["index"] for c in ctx.select({"learner.alpha": 0.05}, "test")])]
     plots.learning_curves(ctx, some, path=tmp_path / "some.png")
     assert len({c for c, _ in lines["some.png"]}) == 2 and {m for _, m in lines["some.png"]} == {"None"}
+    one = some[(some["replicate"] == 0) | (some["cell"] == some["cell"].min())]  # one cell has 1 run of 2
+    assert plots.runs_per_cell(ctx, one) == "1 to 2 of 2 runs per cell" and plots.runs_per_cell(ctx, some) == \
+        plots.runs_per_cell(ctx) == "2 runs per cell"
 
 
 def test_ctrl_c_latch_restores_the_handlers_and_hides_only_the_ctrl_c_it_raises_again():

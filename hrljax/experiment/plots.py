@@ -101,9 +101,17 @@ def legend_columns(fig, labels, fontsize: float = 8, most: int = 4) -> int:
     return max(1, min(most, len(labels), line_width(fig, fontsize) // per_column))
 
 
-def runs_per_cell(ctx) -> str:
-    """"8 runs per cell" ("1 run per cell") for the figures' titles."""
+def runs_per_cell(ctx, runs: pd.DataFrame | None = None, cells=None) -> str:
+    """"8 runs per cell" ("1 run per cell") for the figures' titles; with the ``runs`` drawn
+    (of ``cells``) of a folder still running, "2 to 8 of 8 runs per cell" where fewer are saved."""
     n = ctx.record["replicates"]
+    if runs is not None and len(runs):
+        ids = [c["index"] for c in cells] if cells is not None else None
+        have = runs[runs["cell"].isin(ids)] if ids is not None else runs
+        counts = have.groupby("cell")["replicate"].nunique()
+        lo, hi = (int(counts.min()), int(counts.max())) if len(counts) else (0, 0)
+        if lo < n:
+            return f"{lo if lo == hi else f'{lo} to {hi}'} of {n} runs per cell"
     return f"{n} run{'s' if n != 1 else ''} per cell"
 
 
@@ -288,7 +296,7 @@ def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
     smooth = f", exponentially smoothed ({fig_spec.smoothing:g})" if fig_spec.smoothing is not None else ""
     chosen = "; " + selection_text(fixed) if fixed else ""
     ax.set_title((fig_spec.title or fig_spec.metric) + f"\nmean and {band} (within the runs' range){smooth}, "
-                 f"{runs_per_cell(ctx)}{chosen}" + settings_line(ctx, fig, 9, lines=2), fontsize=9)
+                 f"{runs_per_cell(ctx, runs, cells)}{chosen}" + settings_line(ctx, fig, 9, lines=2), fontsize=9)
     ax.set_xlabel(fig_spec.xlabel or ctx.row_label())
     mark_row_spans(ax, ctx)
     ax.set_ylabel(fig_spec.ylabel or fig_spec.metric)
@@ -433,7 +441,7 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
     keys += [f"dotted: its {row_name} to a threshold"] if any_thresholds else []
     if len(handles) > MAX_CELLS_IN_LEGEND:
         keys += [f"no legend for {len(handles)} cells: a [[figure]] with a where, or --set, draws fewer"]
-    head = f"{rec['name']}: mean and 95 % band over {runs_per_cell(ctx)}" + (f" ({'; '.join(keys)})" if keys else "")
+    head = f"{rec['name']}: mean and 95 % band over {runs_per_cell(ctx, runs, cells)}" + (f" ({'; '.join(keys)})" if keys else "")
     head = "\n".join(textwrap.wrap(head, line_width(fig, 10), break_on_hyphens=False))  # not cut at the edges
     fig.suptitle(head + changed, fontsize=10)
     fig.tight_layout(rect=(0, bottom, 1, 1))  # tight_layout makes room for the suptitle, all its lines
