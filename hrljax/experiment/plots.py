@@ -101,6 +101,13 @@ def legend_columns(fig, labels, fontsize: float = 8, most: int = 4) -> int:
     return max(1, min(most, len(labels), line_width(fig, fontsize) // per_column))
 
 
+def cells_with_runs(cells, runs: pd.DataFrame):
+    """Those of ``cells`` that ``runs`` has rows of (a folder still running has some without),
+    so that colours, markers and paper lines are of the cells drawn; all of them if none has."""
+    have = set(runs["cell"].unique())
+    return [c for c in cells if c["index"] in have] or cells
+
+
 def runs_per_cell(ctx, runs: pd.DataFrame | None = None, cells=None) -> str:
     """"8 runs per cell" ("1 run per cell") for the figures' titles; with the ``runs`` drawn
     (of ``cells``) of a folder still running, "2 to 8 of 8 runs per cell" where fewer are saved."""
@@ -273,8 +280,7 @@ def settings_line(ctx, fig=None, fontsize: float = 10, lines: int = 1) -> str:
 def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
     """One ``[[figure]]`` of an experiment (see :class:`hrljax.experiment.spec.Figure`)."""
     cells = ctx.select(fig_spec.where, f"figure '{fig_spec.name}'") if fig_spec.where else ctx.cells
-    have = set(runs["cell"].unique())  # a folder still running: only the cells with runs
-    cells = [c for c in cells if c["index"] in have] or cells
+    cells = cells_with_runs(cells, runs)
     colour, marker, key = cell_styles(cells)  # within the figure, whatever the rest of the grid
     fig = Figure(figsize=(7.5, 4.2))
     ax = fig.subplots()
@@ -410,8 +416,7 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
     nrow = int(np.ceil(len(metrics) / ncol))
     fig = Figure(figsize=(5.2 * ncol, 3.6 * nrow))
     axes = fig.subplots(nrow, ncol, squeeze=False)
-    have = set(runs["cell"].unique())  # a folder still running: the cells with runs, styled among themselves
-    cells = [c for c in ctx.cells if c["index"] in have] or ctx.cells
+    cells = cells_with_runs(ctx.cells, runs)
     colour, marker, key = cell_styles(cells)
     any_means = any_thresholds = False  # which paper marks the title's key needs
     for ax, m in zip(axes.flat, metrics):

@@ -426,6 +426,7 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
         cells_b = ctx.select(comp.b, f"compare '{comp.label}', b" if comp.label else "compare.b")
         if not cells_a or not cells_b:  # a side --set narrowed away: under "Left out", not a row of '-'
             continue
+        cmp_prs = prs  # the runs this comparison reads (a pooled one of a folder still running: fewer)
         chosen = set(comp.a) | set(comp.b)
         chosen |= {k[: -len(".name")] for k in chosen if k.endswith(".name")}  # "learner.name" is column "learner"
         # every a cell with the b cells that agree with it on the settings the comparison
@@ -462,8 +463,6 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
         else:
             pairs = [([ca["index"]], [cb["index"]], _describe(ca["label"]), _describe(cb["label"]),
                       _describe(key) if key else "", [(ca["index"], cb["index"])]) for ca, cb, key in matches]
-        if not (comp.pool and pairs[0][5]):
-            cmp_prs = prs  # the runs this comparison reads
         for ia, ib, name_a, name_b, within, cell_pairs in pairs:
             # run r of cell a and run r of its matched cell b saw the same random numbers
             # (folders made before key_id was recorded: never)

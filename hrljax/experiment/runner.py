@@ -686,7 +686,6 @@ def bench_program(spec: ExperimentSpec, runs: int, repeats: int = 1) -> dict[str
     compile_s = time.perf_counter() - t0
     host = inputs.chunk(0, size)
     times = []
-    steps = None
     for _ in range(repeats):
         dev_inputs = program.to_device(host)
         jax.block_until_ready(dev_inputs)
@@ -694,6 +693,7 @@ def bench_program(spec: ExperimentSpec, runs: int, repeats: int = 1) -> dict[str
         out = program.compiled(*dev_inputs)
         jax.block_until_ready(out)
         times.append(time.perf_counter() - t0)
-        steps = agent_steps(group.classes["trial"].build(group.static["trial"]), {k: v[:runs] for k, v in out.items()})
+    trial = group.classes["trial"].build(group.static["trial"])  # every repeat takes the same steps
+    steps = agent_steps(trial, {"steps": out["steps"][:runs]} if "steps" in out else {})
     return {"runs": runs, "compile_s": compile_s, "run_s": min(times), "run_s_all": times,
             "agent_steps": steps, "memory_bytes": compiled_bytes(program.compiled)}

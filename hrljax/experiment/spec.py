@@ -276,18 +276,19 @@ def _keep_conditions(raw: dict, value: Any) -> str:
     conds = raw.get("condition")
     if not isinstance(conds, list) or not conds:
         raise SpecError("--set condition: this experiment has no [[condition]] entries to choose from")
-    names = [c.get("name") for c in conds if isinstance(c, dict)]
+    names = [str(c.get("name")) for c in conds if isinstance(c, dict)]  # _conditions checks them later
+    listed = ", ".join(names)
     keep = [value] if isinstance(value, str) else value
     if not isinstance(keep, list) or not keep or not all(isinstance(k, str) for k in keep):
         raise SpecError(f"--set condition={value!r}: give a condition's name or a list of them, e.g. "
-                        f"condition={names[0]} or 'condition=[\"{names[0]}\"]'; its conditions: {', '.join(map(str, names))}")
+                        f"condition={names[0]} or 'condition=[\"{names[0]}\"]'; its conditions: {listed}")
     twice = [k for k in dict.fromkeys(keep) if keep.count(k) > 1]
     if twice:  # as a grid axis listing a value twice is refused
         raise SpecError(f"--set condition lists {twice[0]!r} twice: give each condition once")
     for k in keep:
         if k not in names:
-            raise SpecError(f"--set condition: no condition is named {k!r}{did_you_mean(k, [n for n in names if isinstance(n, str)])}; "
-                            f"its conditions: {', '.join(map(str, names))}")
+            raise SpecError(f"--set condition: no condition is named {k!r}{did_you_mean(k, names)}; "
+                            f"its conditions: {listed}")
     raw["condition"] = [c for c in conds if isinstance(c, dict) and c.get("name") in keep]
     return "condition"
 
