@@ -946,16 +946,24 @@ def test_curves_of_a_folder_still_running_style_the_cells_drawn(tmp_path, monkey
     from hrljax.experiment import plots
     from hrljax.experiment.reduce import Context
 
-    lines = saved_figures(monkeypatch, lambda fig: [(to_hex(ln.get_color()), ln.get_marker())
-                                                    for ln in fig.axes[0].get_lines() if ln.get_label()[:1] != "_"])
+    drawn = saved_figures(monkeypatch, lambda fig: [(to_hex(ln.get_color()), ln.get_marker(), ln.get_label()[:1] != "_",
+                                                     ln.get_linestyle(), ln.get_zorder()) for ln in fig.axes[0].get_lines()])
     f = tiny_bag_file(tmp_path, "max_actions = 10", "alpha = [0.05, 0.1]\ngamma = [0.5, 0.9]")
     assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o")]) == 0
-    assert len({c for c, _ in lines["curves.png"]}) == 2 and {m for _, m in lines["curves.png"]} == {"o", "s"}
+
+    def lines(name):  # the cells' lines (labelled): colour and marker
+        return [(c, m) for c, m, labelled, _, _ in drawn[name] if labelled]
+
+    assert len({c for c, _ in lines("curves.png")}) == 2 and {m for _, m in lines("curves.png")} == {"o", "s"}
+    # every marked line's markers again, alone and above all the lines, so noisy curves do not hide them
+    lines_z = max(z for _, _, labelled, _, z in drawn["curves.png"] if labelled)
+    assert sorted((c, m) for c, m, labelled, ls, z in drawn["curves.png"] if not labelled and ls == "None"
+                  and z > lines_z) == sorted(lines("curves.png"))
     ctx = Context.load(tmp_path / "o")
     runs = ctx.runs()
     some = runs[runs["cell"].isin([c["index"] for c in ctx.select({"learner.alpha": 0.05}, "test")])]
     plots.learning_curves(ctx, some, path=tmp_path / "some.png")
-    assert len({c for c, _ in lines["some.png"]}) == 2 and {m for _, m in lines["some.png"]} == {"None"}
+    assert len({c for c, _ in lines("some.png")}) == 2 and {m for _, m in lines("some.png")} == {"None"}
     one = some[(some["replicate"] == 0) | (some["cell"] == some["cell"].min())]  # one cell has 1 run of 2
     assert plots.runs_per_cell(ctx, one) == "1 to 2 of 2 runs per cell" and plots.runs_per_cell(ctx, some) == \
         plots.runs_per_cell(ctx) == "2 runs per cell"

@@ -147,17 +147,23 @@ def draw_bands(ax, bands: pd.DataFrame, cells, colour: dict[int, str], omit=(), 
     """One line per cell with its band (from :func:`episode_bands`), on whole-numbered x
     ticks (episodes, laps and blocks have no halves); the labels leave out the columns in
     ``omit`` (those every drawn cell shares, which the title gives). ``marker``: a marker
-    per cell index (:func:`cell_styles`), about eight along each line, staggered."""
+    per cell index (:func:`cell_styles`), about eight along each line, staggered, hollow and
+    drawn above every line so that noisy curves of hundreds of points do not hide them."""
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     marker = marker or {}
+    on_top = []
     for i, c in enumerate(cells):
         b = bands[bands["cell"] == c["index"]]
         if b["mean"].notna().any():
             every = max(1, len(b) // 8)
-            style = ({"marker": marker[c["index"]], "ms": 4, "markevery": (i * every // len(cells) % every, every)}
-                     if c["index"] in marker else {})
+            style = ({"marker": marker[c["index"]], "ms": 6, "mfc": "white", "mew": 1.3,
+                      "markevery": (i * every // len(cells) % every, every)} if c["index"] in marker else {})
             ax.plot(b["episode"], b["mean"], color=colour[c["index"]], lw=1.5, label=cell_label(c, omit), **style)
             ax.fill_between(b["episode"], b["lo"], b["hi"], color=colour[c["index"]], alpha=0.2, lw=0)
+            if style:
+                on_top.append((b, colour[c["index"]], style))
+    for b, col, style in on_top:  # again, markers only, over the lines drawn after their own
+        ax.plot(b["episode"], b["mean"], color=col, ls="none", zorder=3, **style)
 
 
 def draw_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: int, cells=None) -> tuple[bool, bool]:
