@@ -271,6 +271,11 @@ def test_bad_inputs_are_spec_errors():
     learner = CQLambda({"trace_capacity": 8, "window_capacity": 5})
     with pytest.raises(SpecError, match="advisor"):
         learner.bind(None)
+    from hrljax.advisors.oracle import Oracle  # another paper's human: its answers are not commands
+    with pytest.raises(SpecError, match="learner cq_lambda needs an advisor that answers CQ.lambda.'s linguistic "
+                                        "commands .*: advisor 'oracle' answers MINT-RL's channels .*; set "
+                                        "advisor.name = 'linguistic' or 'replay'"):
+        learner.bind(Oracle({}))
     hp = dict(leaves(learner), advisor=leaves(LinguisticAdvisor({})))
     with pytest.raises(SpecError, match="bind"):
         learner.init(jax.random.key(0), SPEC, hp)

@@ -260,4 +260,6 @@ def test_bad_settings_are_named_before_anything_compiles(tmp_path, capsys):
         ("advisor.p_punish=1.5", "advisor.p_punish must be a number in [0, 1]"),
         ("trial.laps=0", "trial.laps"),
         ("learner.name=dqn", "trial 'lifelong' needs a learner with IT_bf's hooks"),  # was raised after the header
+        ("advisor.name=oracle", "trial 'lifelong' needs an advisor that answers IT_bf's punishments of wrong wall "
+                                "following: advisor 'oracle' answers MINT-RL's channels"),
     ], tmp_path, capsys)

@@ -389,6 +389,19 @@ def test_a_run_alone_equals_the_same_run_in_a_batch_over_advisor_settings(kitche
             np.testing.assert_array_equal(np.asarray(v), runs.out[name][cell, seed], err_msg=f"{name}, cell {cell}")
 
 
+def test_another_papers_advisor_is_one_line_before_anything_is_made(tmp_path, capsys):
+    """`--set advisor.name=linguistic` on a MINT experiment passed every setting's check (the
+    condition sets none of the oracle's) and then failed inside the trace, in 51 lines."""
+    from hrljax.cli import main
+
+    out = tmp_path / "o"
+    assert main(["run", "mint_kitchen_subgoals", "--quiet", "--seeds", "2", "--set", "advisor.name=linguistic",
+                 "--set", "condition=no subgoals", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "trial 'mint' needs an advisor that answers MINT-RL's channels" in err and "'oracle'" in err
+    assert "Traceback" not in err and err.count("\n") <= 3 and not out.exists()
+
+
 def test_metrics_are_declared_and_bad_components_refused(kitchen_runs):
     env, learner = Kitchen(), Mint()
     trial = MintTrial({"episodes": 2})
@@ -399,6 +412,12 @@ def test_metrics_are_declared_and_bad_components_refused(kitchen_runs):
         trial.make(env, QLambda({"trace_capacity": 8}), Oracle())
     with pytest.raises(SpecError, match="bag_shake"):
         trial.make(KinematicBagShake(), learner, Oracle())
+    from hrljax.advisors.linguistic import LinguisticAdvisor
+    from hrljax.advisors.punisher import Punisher
+    for other in (LinguisticAdvisor({}), Punisher({})):  # other papers' humans: failed deep in the trace
+        with pytest.raises(SpecError, match=f"trial 'mint' needs an advisor that answers MINT-RL's channels .*: "
+                                            f"advisor '{other.name}' answers .*; set advisor.name = 'oracle'"):
+            trial.make(env, learner, other)
     assert MintTrial({"n_eval": 0}).eval_count(Sorting()) == 50 and MintTrial({"n_eval": 0}).eval_count(env) == 20
     silent = trial.make(env, learner, None)  # no advisor: a silent human (every channel off by default)
     shapes = jax.eval_shape(silent, jax.random.key(0),

@@ -71,7 +71,7 @@ from flax import struct
 
 from hrljax.core.registry import register
 from hrljax.core.settings import Choice, Int, Prob, Schema
-from hrljax.core.types import Advisor
+from hrljax.core.types import LINGUISTIC_ANSWERS, Advisor
 
 # The vocabulary of the interface (Fig. 6a).
 LEVEL_NAMES = (
@@ -134,6 +134,7 @@ class LinguisticAdvisor(Advisor):
     """A simulated human using CQ(lambda)'s linguistic controls (see module docstring)."""
 
     name = "linguistic"
+    answers = LINGUISTIC_ANSWERS
     schema = linguistic_schema()
     summary = ("Centre/Swing Control per axis (CQ paper Sec. 4.3): expert, noisy, lazy, random, adversarial, keep; "
                "its options scale Q relatively, so they move no value still 0 (learner.advice_floor)")

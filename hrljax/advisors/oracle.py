@@ -72,7 +72,7 @@ import jax.numpy as jnp
 from hrljax.core.registry import register
 from hrljax.core.settings import Bool, Choice, Float, Prob, Schema
 from hrljax.core.teacher import NO_ADVICE, REJECT, Advice, AfterAction, BeforeAction, Response
-from hrljax.core.types import Advisor
+from hrljax.core.types import MINT_ANSWERS, Advisor
 from hrljax.learners import draws
 
 UNSURE_INPUTS = ("skip", "random", "hypothesis")
@@ -118,6 +118,7 @@ class Oracle(Advisor):
     """The MINT-RL simulated human (see module docstring); stateless."""
 
     name = "oracle"
+    answers = MINT_ANSWERS
     schema = oracle_schema()
     summary = "simulated human over MINT-RL's channels, with B-Pref irrationalities"
 

@@ -34,7 +34,7 @@ import jax.numpy as jnp
 
 from hrljax.core.registry import register
 from hrljax.core.settings import Bool, Float, Prob, Schema
-from hrljax.core.types import Advisor
+from hrljax.core.types import PUNISHMENTS, Advisor
 
 
 class Conduct(NamedTuple):
@@ -70,6 +70,7 @@ class Punisher(Advisor):
     """The simulated joystick user (module docstring); stateless."""
 
     name = "punisher"
+    answers = PUNISHMENTS
     schema = punisher_schema()
     summary = "IT_bf's human observer: punishes wrong wall following with given probabilities"
 

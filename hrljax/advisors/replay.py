@@ -41,7 +41,7 @@ from hrljax.advisors.linguistic import (ADVICE_SHAPE, AXES, CONTROLS, KEEP_GRID,
 from hrljax.core.errors import SpecError
 from hrljax.core.registry import register
 from hrljax.core.settings import Choice, FilePath, Schema, find_file
-from hrljax.core.types import Advisor
+from hrljax.core.types import LINGUISTIC_ANSWERS, Advisor
 
 COLUMNS = tuple(f"{c}_{a.lower()}" for c in CONTROLS for a in AXES)  # row-major over ADVICE_SHAPE
 AFTER = ("keep", "last")
@@ -86,6 +86,7 @@ class ReplayAdvisor(Advisor):
     """A recorded human's linguistic answers, replayed in order (module docstring)."""
 
     name = "replay"
+    answers = LINGUISTIC_ANSWERS
     schema = Schema((
         FilePath("trace", "", source="a lab session's log",
                  doc="CSV of the human's answers, one row per request: centre_x ... swing_z (see advisors/replay.py)"),

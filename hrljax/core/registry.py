@@ -47,6 +47,17 @@ def names(kind: str) -> list[str]:
     return sorted(_REGISTRY[kind])
 
 
+def require_advisor(advisor, answers: str, who: str) -> None:
+    """A SpecError unless ``advisor`` answers what ``who`` reads (its class's ``answers``),
+    naming the advisors that do: another kind's answers would fail deep in the traced program."""
+    if advisor is not None and advisor.answers == answers:
+        return
+    _load_builtins()
+    fit = " or ".join(repr(n) for n, c in sorted(_REGISTRY["advisor"].items()) if c.answers == answers)
+    got = "none is named" if advisor is None else f"advisor {advisor.name!r} answers {advisor.answers or 'something else'}"
+    raise SpecError(f"{who} needs an advisor that answers {answers}: {got}; set advisor.name = {fit}")
+
+
 def lookup(kind: str, name: str, where: str | None = None) -> type:
     """The class registered as ``name``; a SpecError naming the choices otherwise."""
     _load_builtins()

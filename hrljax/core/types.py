@@ -212,8 +212,17 @@ class Learner(Component):
         return lstate, {}
 
 
+# What an advisor's ``advise`` answers (``Advisor.answers``), one protocol per paper's human:
+LINGUISTIC_ANSWERS = "CQ(lambda)'s linguistic commands (Centre/Swing Control per axis)"
+MINT_ANSWERS = "MINT-RL's channels (suggestions, rejections, feedback, subgoals, state changes)"
+PUNISHMENTS = "IT_bf's punishments of wrong wall following"
+
+
 class Advisor(Component):
     kind = "advisor"
+    # what ``advise`` answers, which the learner or trial that consults the advisor must read
+    # (``hrljax.core.registry.require_advisor`` checks it before anything is traced)
+    answers: ClassVar[str] = ""
 
     def init(self, key, aparams):
         """The advisor's state; a stateless advisor (the default) keeps none."""

@@ -151,9 +151,9 @@ from hrljax.advisors import linguistic as ling
 from hrljax.core import keys
 from hrljax.core.errors import SpecError
 from hrljax.core.numerics import fsum
-from hrljax.core.registry import register
+from hrljax.core.registry import register, require_advisor
 from hrljax.core.settings import Bool, Choice, Float, Int, Prob, Schema, merge_schemas
-from hrljax.core.types import EnvSpec, MetricSpec
+from hrljax.core.types import LINGUISTIC_ANSWERS, EnvSpec, MetricSpec
 from hrljax.envs.bag_shake import grid
 from hrljax.learners.q_lambda import QLambda, QLambdaState, q_lambda_schema
 
@@ -311,8 +311,7 @@ class CQLambda(QLambda):
         return int(self.static.get("window_capacity", 0)) or MAX_WINDOW
 
     def bind(self, advisor):
-        if advisor is None:
-            raise SpecError("learner cq_lambda consults an advisor: name one (advisor.name = \"linguistic\")")
+        require_advisor(advisor, LINGUISTIC_ANSWERS, "learner cq_lambda")
         bound = copy.copy(self)
         bound.advisor = advisor
         return bound

@@ -56,10 +56,10 @@ from jax import lax
 from hrljax.advisors.punisher import Conduct
 from hrljax.core import keys
 from hrljax.core.errors import SpecError
-from hrljax.core.registry import register
+from hrljax.core.registry import register, require_advisor
 from hrljax.core.settings import Float, Int, Schema
 from hrljax.core.tree import tree_where
-from hrljax.core.types import MetricSpec, Trial
+from hrljax.core.types import PUNISHMENTS, MetricSpec, Trial
 
 SUMS = ("punishments", "errors", "bumps", "steps", "deviation", "predicted_tbf_s")
 TRIAL_METRICS = (
@@ -137,8 +137,7 @@ class LifelongTrial(Trial):
         if missing:
             raise SpecError(f"trial 'lifelong' needs an environment with a path to follow: env {env.name!r} "
                             f"has no {', '.join(missing)}; use env.name = 'wall_follow'")
-        if advisor is None or not callable(getattr(advisor, "wrong", None)):
-            raise SpecError("trial 'lifelong' needs a simulated human who punishes: set advisor.name = 'punisher'")
+        require_advisor(advisor, PUNISHMENTS, "trial 'lifelong'")
         n_train, n_unseen = int(self.static["laps"]), int(self.static["unseen_laps"])
         n_laps = n_train + n_unseen
         num_actions = env.spec.num_actions

@@ -56,11 +56,11 @@ from jax import lax
 
 from hrljax.core import keys
 from hrljax.core.errors import SpecError
-from hrljax.core.registry import register
+from hrljax.core.registry import register, require_advisor
 from hrljax.core.settings import Choice, Int, Schema
 from hrljax.core.teacher import NO_ADVICE, REJECT, AfterAction, BeforeAction, is_teachable
 from hrljax.core.tree import tree_where
-from hrljax.core.types import EpisodeContext, MetricSpec, Transition, Trial
+from hrljax.core.types import MINT_ANSWERS, EpisodeContext, MetricSpec, Transition, Trial
 
 TRIAL_METRICS = (
     MetricSpec("reward", "sum", "environment return of the training episode (no subgoal reward)", "", +1),
@@ -115,6 +115,7 @@ class MintTrial(Trial):
             advisor, default_ap = Oracle(), Oracle.schema.defaults()
             silent = {s.name: jnp.asarray(s.to_leaf(default_ap[s.name])) for s in Oracle.schema if not s.static}
         else:
+            require_advisor(advisor, MINT_ANSWERS, "trial 'mint'")
             silent = None
         n_episodes, n_eval, horizon = int(self.static["episodes"]), self.eval_count(env), env.max_steps
         use_advice = self.static["eval_policy"] == "shared"
