@@ -56,6 +56,10 @@ def test_two_sample_matches_scipy():
     assert (ts.n_a, ts.n_b) == (40, 55)
     assert ts.welch_t == pytest.approx(t) and ts.welch_p == pytest.approx(tp)
     assert ts.mwu_u == pytest.approx(u) and ts.mwu_p == pytest.approx(up)
+    pairs = a[:, None] - b[None, :]  # every pair, counted: P(a > b) with ties half
+    assert ts.p_greater() == pytest.approx((pairs > 0).mean() + 0.5 * (pairs == 0).mean())
+    tied = stats.two_sample([1.0, 2.0, 2.0], [2.0, 3.0])
+    assert tied.p_greater() == pytest.approx((0 + 0 + 0.5 + 0.5) / 6)
 
 
 def test_holm_matches_the_step_down_procedure():
@@ -352,7 +356,7 @@ def test_rows_of_one_value_stay_out_of_holm_and_an_empty_side_gives_no_row():
     text = markdown(ctx, pd.DataFrame(), pd.DataFrame(), table)
     assert "Holm p (of 1)" in text and "- (nothing to test)" in text
     row = next(line for line in text.splitlines() if line.startswith("| x vs y | s"))
-    assert "| - | - | - | - (nothing to test) |" in row  # no test's p of 1 beside it
+    assert "| - | - | - | - | - (nothing to test) |" in row  # no test's p of 1 (nor a rank direction) beside it
 
 
 def test_a_threshold_comparison_counts_the_runs_that_never_reached_it():
@@ -374,6 +378,44 @@ def test_a_threshold_comparison_counts_the_runs_that_never_reached_it():
     row = compare_table(ctx, prs).iloc[0]
     assert (row["never_a"], row["never_b"], row["mean_a"]) == (6, 0, 301.0)
     assert "6 / 6; never 6 / 0" in markdown(ctx, pd.DataFrame(), pd.DataFrame(), compare_table(ctx, prs))
+
+
+def test_a_row_gives_the_direction_the_ranks_read_and_marks_it_against_the_means():
+    """From a user walkthrough: Fig. 9B under Q alone showed 'eval100 17.7 vs 15.3, -15.4 %'
+    beside Mann-Whitney p = 6e-5, which said the opposite (most runs faster; the 7 % that never
+    get there, counted one past the end, moved the mean). The row now gives P(a better), the
+    direction the rank test reads, counted here pair by pair."""
+    from pathlib import Path
+
+    from hrljax.experiment.reduce import Context, compare_table, markdown
+    from hrljax.experiment.spec import Compare, TableSpec, Threshold
+
+    cells = [{"index": i, "label": {"c": n}, "settings": {}, "key_id": i} for i, n in enumerate("xy")]
+    record = {"name": "t", "cells": cells, "columns": ["c"], "replicates": 6, "seed": 0, "groups": [],
+              "metrics": [{"name": "r", "better": 1, "indicator": False}, {"name": "u", "better": 0, "indicator": False}]}
+    a_t, b_t = np.r_[2.0, 2, 3, 2, 4, np.inf], np.r_[5.0, 5, 3, 6, 5, 5]  # a faster but for one that never gets there
+    a_r, b_r = np.r_[1.0, 2, 3, 4, 5, 6], np.r_[0.5, 1, 2, 2, 3, 9]
+    prs = pd.DataFrame({"cell": np.repeat([0, 1], 6), "replicate": np.tile(np.arange(6), 2), "t": np.r_[a_t, b_t],
+                        "r:all": np.r_[a_r, b_r], "u:all": np.r_[a_r, b_r], "nonfinite": False, "n_episodes": 300,
+                        "c": np.repeat(list("xy"), 6)})
+    ctx = Context(Path("."), record, TableSpec(None, 1, [Threshold("t", "r", "above", 0.0)], []), [],
+                  [Compare({"c": "x"}, {"c": "y"}, ["t", "r", "u"], "all", label="x vs y")], [])
+    table = compare_table(ctx, prs)
+    t, r, u = (table[table["stat"] == s].iloc[0] for s in ("t", "r", "u"))
+
+    def chance(x, y):  # P(x > y), ties half, over every pair
+        d = x[:, None] - y[None, :]
+        return (d > 0).mean() + 0.5 * (d == 0).mean()
+
+    censored = np.where(np.isinf(a_t), 301.0, a_t)  # never: one episode past the end
+    assert t["improvement_pct"] < 0 and t["p_a_better"] == pytest.approx(chance(b_t, censored))  # fewer is better
+    assert t["p_a_better"] > 0.5
+    assert r["improvement_pct"] > 0 and r["p_a_better"] == pytest.approx(chance(a_r, b_r))
+    assert u["p_a_better"] == pytest.approx(chance(a_r, b_r))  # no better direction: that a is larger
+    rows = {line.split(" | ")[1]: line for line in markdown(ctx, pd.DataFrame(), pd.DataFrame(), table).splitlines()
+            if line.startswith("| x vs y |")}
+    assert f"| {chance(b_t, censored):.3f} (against the means) |" in rows["t"]
+    assert f"| {chance(a_r, b_r):.3f} |" in rows["r (all)"] and f"| {chance(a_r, b_r):.3f} (a > b) |" in rows["u (all)"]
 
 
 def test_unseen_laps_are_shaded_for_every_cell_of_a_laps_grid():

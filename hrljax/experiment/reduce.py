@@ -482,15 +482,17 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                 # the tests see one value per independent draw: runs of pooled cells that share
                 # their run keys (pair_over) are averaged, the means and counts stay per run
                 fa, fb = (np.asarray(x, float)[np.isfinite(np.asarray(x, float))] for x in (a, b))
-                ts = dataclasses.replace(stats.two_sample(_per_draw(ctx, cmp_prs, ia, a),
-                                                          _per_draw(ctx, cmp_prs, ib, b)),
-                                         mean_a=float(fa.mean()) if len(fa) else np.nan,
+                tested = stats.two_sample(_per_draw(ctx, cmp_prs, ia, a), _per_draw(ctx, cmp_prs, ib, b))
+                ts = dataclasses.replace(tested, mean_a=float(fa.mean()) if len(fa) else np.nan,
                                          mean_b=float(fb.mean()) if len(fb) else np.nan, n_a=len(fa), n_b=len(fb))
                 by_rep = (_by_replicate(ctx, cmp_prs, cell_pairs, col, censor=col == stat)
                           if matched and col in cmp_prs else None)
                 pt = stats.paired(*by_rep) if by_rep else stats.Paired(0, np.nan, np.nan, np.nan, np.nan)
                 better = ctx.better(stat)
                 improvement = (better or 1) * (ts.mean_a - ts.mean_b) / abs(ts.mean_b) * 100 + 0.0 if ts.mean_b else np.nan  # + 0: no -0.0
+                # the direction Mann-Whitney reads: a random run of a better than one of b
+                # (larger, for a metric with no better direction)
+                p_a_better = 1.0 - tested.p_greater() if better == -1 else tested.p_greater()
                 pp = comp.paper.get(stat, {})
                 paper_imp = np.nan
                 if "a" in pp and "b" in pp and pp["b"]:
@@ -500,7 +502,7 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                     "stat": stat, "window": comp.window if col != stat else "",
                     "mean_a": ts.mean_a, "mean_b": ts.mean_b, "n_a": ts.n_a, "n_b": ts.n_b,
                     "improvement_pct": improvement, "welch_t": ts.welch_t, "welch_p": ts.welch_p,
-                    "mwu_u": ts.mwu_u, "mwu_p": ts.mwu_p,
+                    "mwu_u": ts.mwu_u, "mwu_p": ts.mwu_p, "p_a_better": p_a_better,
                     "paired_n": pt.n, "paired_t_p": pt.t_p, "wilcoxon_p": pt.wilcoxon_p,
                     "paper_a": pp.get("a", np.nan), "paper_b": pp.get("b", np.nan),
                     "paper_improvement_pct": paper_imp, "paper_p": pp.get("p", np.nan),
@@ -592,6 +594,19 @@ def _censored(prs: pd.DataFrame, cells: list[int], col: str, finite_only: bool =
 def _missing(x) -> bool:
     """None or NaN: a cell of a table with nothing to show."""
     return x is None or (isinstance(x, float) and math.isnan(x))
+
+
+def _rank_direction(c, better) -> str:
+    """A significance row's 'a better (ranks)' cell: P(a better), marked where the means'
+    improvement points the other way."""
+    p = c.get("p_a_better", np.nan)
+    if _missing(p):
+        return "-"
+    text = fmt(p) + ("" if better else " (a > b)")
+    imp = c["improvement_pct"]
+    if not _missing(imp) and (imp > 0 > p - 0.5 or imp < 0 < p - 0.5):
+        text += " (against the means)"
+    return text
 
 
 def _pct(x) -> str:
@@ -745,8 +760,8 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
             rows.append([name, stat,
                          f"{fmt(c['mean_a'])} vs {fmt(c['mean_b'])}", paper_ab,
                          _pct(c["improvement_pct"]), _pct(c["paper_improvement_pct"]),
-                         *(["-", "-", "-"] if c.get("constant") else [  # no test's p of 1 where nothing varies
-                             fmt(c["welch_p"]), fmt(c["mwu_p"]),
+                         *(["-", "-", "-", "-"] if c.get("constant") else [  # no test's p of 1 where nothing varies
+                             fmt(c["welch_p"]), fmt(c["mwu_p"]), _rank_direction(c, ctx.better(c["stat"])),
                              "-" if not c["paired_n"] else f"{fmt(c['paired_t_p'])} / {fmt(c['wilcoxon_p'])}"]),
                          "- (nothing to test)" if c.get("constant") else "-" if _missing(c["holm_p"])
                          else f"{fmt(c['holm_p'])} ({c['test']})", fmt(c["paper_p"]), f"{c['n_a']} / {c['n_b']}" + (
@@ -755,7 +770,8 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
         n_holm = int(compares["holm_p"].notna().sum())
         holm = f"Holm p (of {n_holm})" if n_holm else "Holm p"
         parts.append(_md_table(["comparison", "metric", "ours a vs b (means)", "paper a vs b", "ours improvement",
-                                "paper improvement", "Welch p", "Mann-Whitney p", "paired t / Wilcoxon p",
+                                "paper improvement", "Welch p", "Mann-Whitney p", "a better (ranks)",
+                                "paired t / Wilcoxon p",
                                 holm, "paper p", "runs"], rows))
         parts += ["", "Ours are means over runs, also for episodes to a threshold, where a run that never "
                   "reaches it counts as one episode past the end (the convergence table gives medians "
@@ -764,7 +780,13 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                   "higher reward, fewer episodes to a threshold); for a metric with no better direction "
                   "(e.g. the share of advised episodes) it is the plain change of a against b. Tests are two-sided, on per-run values "
                   "over many simulated runs (the never-reaching runs counted as above); the papers test far fewer samples (episodes of one robot run, or a few "
-                  "subjects), so our p values are far smaller for the same effect size. Welch and Mann-Whitney "
+                  "subjects), so our p values are far smaller for the same effect size. 'a better (ranks)' is the "
+                  "chance that a random run of a is better than a random run of b (Mann-Whitney's U over the "
+                  "product of the two counts, ties counting half; 'a > b': that a is larger, for a metric with no "
+                  "better direction), the direction the Mann-Whitney test reads; 'against the means' marks a row "
+                  "where it and the improvement point opposite ways: a few runs far out (for episodes to a "
+                  "threshold, mostly the runs that never reach it) move the means, while most runs say the "
+                  "other, so read the convergence table's medians there. Welch and Mann-Whitney "
                   "treat the runs of a and b as independent, except that the runs of pooled cells that "
                   "drew the same random numbers (the same key and replicate: cells differing only in "
                   "pair_over settings) are first averaged into one value per draw, as are their paired "

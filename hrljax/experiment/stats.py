@@ -107,6 +107,13 @@ class TwoSample:
     mwu_u: float
     mwu_p: float
 
+    def p_greater(self) -> float:
+        """The probability that a random value of a exceeds a random value of b, ties counting
+        half: Mann-Whitney's U over n_a n_b (the common-language effect size), the direction
+        its test reads, which the means need not share (a long tail, a placeholder for runs
+        that never reach a threshold)."""
+        return self.mwu_u / (self.n_a * self.n_b) if self.n_a and self.n_b else np.nan
+
 
 def two_sample(a, b) -> TwoSample:
     """Welch's t and Mann-Whitney U tests (two-sided) between the finite values of ``a`` and
