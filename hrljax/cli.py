@@ -169,18 +169,25 @@ def show_reporting(spec, grid) -> None:
 
     t = spec.table
     row = registry.lookup("trial", grid.cells[0].settings["trial.name"]).row if grid.cells else "episode"
+    thresholds = {th.name for th in t.thresholds}
+
+    def read(stat, window) -> str:  # a threshold's episodes are of the whole run: no window
+        over = f"all {row}s" if window == "all" else f"the last {t.last}"
+        return stat if stat in thresholds else f"{stat} over {over}"
+
     print(f"\ntables: {', '.join(t.metrics) if t.metrics else 'every metric'}, over all {row}s and the last {t.last}"
           + "".join(f"; threshold {th.name}: {th.metric} {th.op.replace('_', ' ')} {th.value:g}" for th in t.thresholds)
           + "".join(f"; ratio {r.name}" for r in t.ratios))
     if spec.claims:
         print("the paper's numbers:")
         for c in spec.claims:
-            print(f"  {c.claim}: {c.value:g} ({c.stat}, {c.window}, {where(c.where, 'paper')})")
+            print(f"  {c.claim}: {c.value:g} ({read(c.stat, c.window)}, {where(c.where, 'paper')})")
     if spec.compares:
         print("comparisons:")
         for c in spec.compares:
             pool = ", pooled" if c.pool else ""
-            print(f"  {c.label or 'a vs b'}: {', '.join(c.stats)} ({c.window}{pool}); a {where(c.a, 'compare.a')}; "
+            print(f"  {c.label or 'a vs b'}: {', '.join(read(s, c.window) for s in c.stats)}{pool}; "
+                  f"a {where(c.a, 'compare.a')}; "
                   f"b {where(c.b, 'compare.b')}")
     if spec.figures:
         print("figures:")

@@ -441,12 +441,18 @@ def test_set_condition_runs_only_the_named_conditions_and_their_runs_are_reused(
     assert main(["show", "mint_kitchen_advice", "--seeds", "3", "--set", "condition=rejection only"]) == 0
     shown = capsys.readouterr().out  # what the tables will hold, and what the narrowed grid leaves out
     assert "2 cells x 3 replicates = 6 runs" in shown
-    assert ("rejection only vs no input: eval80 (last); a condition = \"rejection only\": 2 cells; "
+    # episodes to a threshold are of the whole run: no window (it said 'eval80 (last)')
+    assert ("rejection only vs no input: eval80; a condition = \"rejection only\": 2 cells; "
             "b condition = \"no input\": 0 cells (none here: left out)") in shown
+    assert "no input (median): 111 (eval80, condition" in shown
     assert "fig3b.png: episodes of eval_reward; trial.eval_policy = \"shared\": 1 cell" in shown
     assert "tables: eval_reward, reward, advice_given, over all episodes and the last 10; threshold eval80" in shown
     assert main(["show", "q_lambda_bag_shake", "--set", "condition=x"]) == 2
     assert "this experiment has no [[condition]] entries" in capsys.readouterr().err
+    assert main(["show", "cq_lambda_vs_q_lambda"]) == 0
+    shown = capsys.readouterr().out
+    assert "CQ(lambda) vs Q(lambda), last 10 episodes: duration_s over the last 10, reward over the last 10; a" in shown
+    assert "10.4 (duration_s over all episodes, learner = \"q_lambda\": 2 cells)" in shown
 
 
 def test_a_selection_naming_a_value_no_run_takes_is_refused_before_running(tmp_path, capsys):
@@ -935,6 +941,32 @@ def test_curves_name_up_to_30_cells_and_say_when_they_cannot(tmp_path, monkeypat
         entries, title = got["curves.png"]
         assert (entries, "no legend for" in title) == ((16, False) if n == 16 else (0, True)), title
         assert n == 16 or "no legend for 31 cells" in title
+
+
+def test_a_threshold_claim_is_one_dotted_line_per_colour_of_its_cells(tmp_path, monkeypatch):
+    """From a user walkthrough: a paper's episodes-to-threshold about one condition, whose two
+    cells (two eval policies: one colour, two markers) took turns in that one colour, came out
+    dashed where the title says dotted; now one line per colour, and several colours dot in turn
+    with a gap after each dot."""
+    from matplotlib.colors import to_hex
+
+    vlines = saved_figures(monkeypatch, lambda fig: sorted(
+        (round(float(ln.get_xdata()[0]), 3), to_hex(ln.get_color()), ln.get_linestyle(), (ln._unscaled_dash_pattern[0], tuple(ln._unscaled_dash_pattern[1])))
+        for ln in fig.axes[0].get_lines() if len(set(ln.get_xdata())) == 1 and ln.get_label()[:1] == "_"
+        and ln.get_linestyle() != "None"))
+    f = tiny_bag_file(tmp_path, "max_actions = 10\nreward_timing = [\"per_reading\", \"episode_end\"]",
+                      "alpha = [0.05, 0.1]",
+                      '[[table.threshold]]\nname = "r1"\nmetric = "reward"\nat_least = 1.0\n'
+                      '[[paper]]\nclaim = "one colour"\nmetric = "r1"\nvalue = 2\n'
+                      'where = { "env.reward_timing" = "per_reading" }\n'
+                      '[[paper]]\nclaim = "two colours"\nmetric = "r1"\nvalue = 3\n')
+    assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o")]) == 0
+    lines = vlines["curves.png"]
+    one, two = [ln for ln in lines if ln[0] == 2.0], [ln for ln in lines if ln[0] == 3.0]
+    assert len(one) == 1 and one[0][3] == (0.0, (1.5, 1.5))  # dotted, in the per_reading cells' one colour
+    assert len(two) == 2 and len({c for _, c, _, _ in two}) == 2
+    (o1, (on1, off1)), (o2, (on2, off2)) = (ln[3] for ln in two)
+    assert on1 == on2 == 1.5 and off1 == off2 == 4.5 and abs(o1 - o2) == 3.0  # a gap between the colours' dots
 
 
 def test_curves_of_a_folder_still_running_style_the_cells_drawn(tmp_path, monkeypatch):

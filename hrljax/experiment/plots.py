@@ -182,20 +182,26 @@ def draw_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: int, cells=N
             continue
         x0 = 1 if claim.window == "all" else max(1, n_ep - ctx.table.last + 1)
         targets = [c for c in ctx.select(claim.where, "paper") if shown is None or c["index"] in shown]
-        k, inside = len(targets), rings.get(claim.value, 0) if x0 >= n_ep else 0
-        for i, c in enumerate(targets):
+        cols = claim_colours(targets, colour)
+        k, inside = len(cols), rings.get(claim.value, 0) if x0 >= n_ep else 0
+        for i, col in enumerate(cols):
             if x0 < n_ep:
-                ax.hlines(claim.value, x0, n_ep, colors=colour[c["index"]], lw=1.2,
-                          linestyles=[(i * dash, (dash, dash * max(1, k - 1)))])
+                ax.hlines(claim.value, x0, n_ep, colors=col, lw=1.2, linestyles=[(i * dash, (dash, dash * max(1, k - 1)))])
             else:
-                ax.plot([n_ep], [claim.value], marker="D", ms=6 + 3 * (inside + k - 1 - i), mfc="none",
-                        mec=colour[c["index"]], mew=1.5)
+                ax.plot([n_ep], [claim.value], marker="D", ms=6 + 3 * (inside + k - 1 - i), mfc="none", mec=col, mew=1.5)
         if x0 >= n_ep:
             rings[claim.value] = inside + k
         if targets:
             labels.append((claim.value, f"paper {claim.value:g} ({claim.window})"))
     stack_labels(ax, labels, n_ep)
     return bool(labels), draw_threshold_claims(ax, ctx, metric, colour, n_ep, shown)
+
+
+def claim_colours(targets, colour: dict[int, str]) -> list[str]:
+    """The colours of the cells a paper's number is about, each once: cells that share a colour
+    (a grid coloured by its first axis, marked by the others) take one turn along the line, so
+    that one colour alternating with itself does not turn a dotted line into a dashed one."""
+    return list(dict.fromkeys(colour[c["index"]] for c in targets))
 
 
 def draw_threshold_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: int, shown, level: bool = True) -> bool:
@@ -213,9 +219,9 @@ def draw_threshold_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: in
         targets = [c for c in ctx.select(claim.where, "paper") if shown is None or c["index"] in shown]
         if not targets:
             continue
-        k, dot = len(targets), 1.5
-        for i, c in enumerate(targets):
-            ax.axvline(claim.value, color=colour[c["index"]], lw=1.4, ls=(i * dot, (dot, dot * max(1, 2 * k - 1))))
+        cols, dot = claim_colours(targets, colour), 1.5
+        for i, col in enumerate(cols):
+            ax.axvline(claim.value, color=col, lw=1.4, ls=(i * 2 * dot, (dot, dot * (2 * len(cols) - 1))))
         drawn = True
         if level:
             ax.axhline(t.value, color="grey", ls=":", lw=0.8)
