@@ -132,6 +132,14 @@ def test_the_punisher_channels():
     assert rate(drifting, p_punish=1.0) == 0.0
     assert rate(drifting, p_punish=1.0, anticipation_s=3.0) == 0.0
     assert rate(drifting, p_punish=1.0, anticipation_s=5.0) == 1.0
+    # a fair observer's yardstick (the trial's errors) is the default human's, whatever this one's
+    for conduct, fair in ((wrong, True), (right, False), (bump, True), (drifting, False)):
+        assert bool(adv.error(conduct)) is fair
+        for ap in ({"anticipation_s": 5.0}, {"tolerance_m": 0.05}, {"punish_bumps": False}, {"adversarial": True}):
+            assert bool(adv.error(conduct)) is fair  # (error takes no settings: the same for every human)
+            assert bool(adv.wrong(conduct, adv.schema.leaves(**ap))) is (
+                (conduct is drifting and "anticipation_s" in ap) or (conduct is not bump and "tolerance_m" in ap)
+                or (fair and not (conduct is bump and "punish_bumps" in ap)))
 
 
 def small_trial():
@@ -144,14 +152,26 @@ def small_trial():
 
 
 def test_lifelong_trial_is_batch_invariant_and_deterministic():
+    """Run 1 of three equals itself in a batch of two and in a shuffled batch, bit for bit, and
+    a rerun is identical. Outside ``vmap`` (or in a batch of one, where XLA drops the batch
+    dimension) XLA compiles the robot's motion as other code and a run agrees to float
+    rounding only: every count the same, the lap's mean deviation within 1e-5 (the runner
+    always runs padded batches, so no result depends on this)."""
     fn, params = small_trial()
     keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.key(7), i))(jnp.arange(3))
-    batch = jax.jit(jax.vmap(fn, in_axes=(0, None)))(keys, params)
+    batched = jax.jit(jax.vmap(fn, in_axes=(0, None)))
+    batch = batched(keys, params)
+    again = batched(keys, params)
+    for ks, i in ((keys[1:3], 0), (keys[jnp.array([2, 0, 1])], 2)):
+        out = batched(ks, params)
+        for name, v in batch.items():
+            np.testing.assert_array_equal(np.asarray(out[name][i]), np.asarray(v[1]), err_msg=name)
     alone = jax.jit(fn)(keys[1], params)
-    again = jax.jit(jax.vmap(fn, in_axes=(0, None)))(keys, params)
     for name, v in batch.items():
-        np.testing.assert_array_equal(np.asarray(v[1]), np.asarray(alone[name]), err_msg=name)
         np.testing.assert_array_equal(np.asarray(v), np.asarray(again[name]), err_msg=name)
+        np.testing.assert_allclose(np.asarray(alone[name]), np.asarray(v[1]), rtol=1e-5, err_msg=name)
+    for name in ("punishments", "errors", "judged_wrong", "bumps", "steps", "completed"):  # counts: exactly
+        np.testing.assert_array_equal(np.asarray(alone[name]), np.asarray(batch[name][1]), err_msg=name)
     m = jax.tree.map(np.asarray, batch)
     assert m["punishments"].shape == (3, 3) and np.all(m["completed"] == 1)
     np.testing.assert_array_equal(m["unseen"][0], [0, 0, 1])
@@ -167,7 +187,7 @@ def test_lifelong_trial_is_batch_invariant_and_deterministic():
 def test_a_lap_the_budget_cut_short_is_not_clean():
     # 8 training laps and 1 unseen; the step budget stops the robot during lap 3 (index 2)
     pun = np.array([20, 15, 9, 0, 0, 0, 0, 0, 0], np.float32)
-    sums = {n: jnp.zeros(9) for n in ("errors", "bumps", "deviation", "predicted_tbf_s")}
+    sums = {n: jnp.zeros(9) for n in ("errors", "judged_wrong", "bumps", "deviation", "predicted_tbf_s")}
     sums.update(punishments=jnp.asarray(pun), steps=jnp.asarray([90, 80, 40, 0, 0, 0, 0, 0, 0], jnp.float32))
     completed = jnp.asarray([1, 1, 0, 0, 0, 0, 0, 0, 0], bool)
     m = LifelongTrial.lap_metrics(sums, completed, 0.3, 8)
@@ -175,6 +195,22 @@ def test_a_lap_the_budget_cut_short_is_not_clean():
     # the same sums with every lap completed: clean from lap 4 (index 3) on, training laps only
     m = LifelongTrial.lap_metrics(sums, jnp.ones(9, bool), 0.3, 8)
     np.testing.assert_array_equal(np.asarray(m["clean_from_here"]), [0, 0, 0, 1, 1, 1, 1, 1, 0])
+
+
+def test_errors_are_a_fair_observers_whoever_teaches():
+    """From a user walkthrough: 'errors' was counted by the condition's own human, so an
+    anticipating one (who calls a drift wrong before it leaves the lane) made its robot look
+    as bad as the attentive one's while bumping less. Now errors are the default human's
+    judgement for every human, and judged_wrong this human's own."""
+    fn, params = small_trial()
+    key = jax.random.key(5)
+    default = jax.tree.map(np.asarray, jax.jit(fn)(key, params))
+    np.testing.assert_array_equal(default["errors"], default["judged_wrong"])  # the default human is the yardstick
+    anticipating = jax.tree.map(np.asarray, jax.jit(fn)(key, dict(params, advisor=Punisher().schema.leaves(
+        anticipation_s=3.0))))
+    assert np.all(anticipating["judged_wrong"] >= anticipating["errors"])
+    assert anticipating["judged_wrong"].sum() > anticipating["errors"].sum()
+    assert np.all(anticipating["punishments"] <= anticipating["judged_wrong"])  # p_false = 0: it presses only on those
 
 
 def test_a_silent_human_gives_no_punishments_and_errors_still_count():

@@ -16,6 +16,12 @@ the human presses with probability ``p_punish`` when the robot is wrong and
 ``p_false`` when it is right (a slip of attention, a change of mind). After a punishment
 the trial lets the human put the robot back on the path (Sec. II).
 
+What a fair observer calls wrong (:meth:`Punisher.error`, the trial's ``errors``) is the
+default human's judgement, whatever this human's own settings: more than 0.4 m from the path,
+heading more than 90 deg away from it, or a bump; nothing anticipated. A human who judges
+otherwise (anticipating, strict, lenient) changes the punishments, not that yardstick, so
+``errors`` compares robots taught by different humans.
+
 Kinds of human, all dynamic settings (so a grid axis): the attentive expert (p_punish
 0.9, the default: even an attentive observer misses a period now and then); a *lazy* one
 (small p_punish, who often lets mistakes pass); a *noisy* one (p_false > 0); a
@@ -65,6 +71,17 @@ def punisher_schema() -> Schema:
     ))
 
 
+JUDGEMENT = ("tolerance_m", "max_heading_deg", "anticipation_s", "punish_bumps")  # what decides "wrong"
+
+
+def judged_wrong(conduct: Conduct, tolerance_m, max_heading_deg, anticipation_s, punish_bumps):
+    """Whether a human with this judgement considers the period wrong (before any randomness)."""
+    ahead = jnp.abs(conduct.offset + anticipation_s * conduct.drift)
+    off_path = (conduct.deviation > tolerance_m) | (ahead > tolerance_m)
+    backwards = conduct.heading_error > jnp.deg2rad(max_heading_deg)
+    return off_path | backwards | (conduct.bump & punish_bumps)
+
+
 @register
 class Punisher(Advisor):
     """The simulated joystick user (module docstring); stateless."""
@@ -75,11 +92,14 @@ class Punisher(Advisor):
     summary = "IT_bf's human observer: punishes wrong wall following with given probabilities"
 
     def wrong(self, conduct: Conduct, ap):
-        """Whether the human considers the period wrong (before any randomness)."""
-        ahead = jnp.abs(conduct.offset + ap["anticipation_s"] * conduct.drift)
-        off_path = (conduct.deviation > ap["tolerance_m"]) | (ahead > ap["tolerance_m"])
-        backwards = conduct.heading_error > jnp.deg2rad(ap["max_heading_deg"])
-        return off_path | backwards | (conduct.bump & ap["punish_bumps"])
+        """Whether this human considers the period wrong (before any randomness)."""
+        return judged_wrong(conduct, *(ap[k] for k in JUDGEMENT))
+
+    def error(self, conduct: Conduct):
+        """Whether a fair observer calls the period wrong: the default human's judgement,
+        whatever this human's (module docstring); the yardstick of the trial's ``errors``."""
+        fair = self.schema.defaults()
+        return judged_wrong(conduct, *(fair[k] for k in JUDGEMENT))
 
     def advise(self, key, astate, conduct: Conduct, ap):
         """``(punished, astate)`` for one control period."""

@@ -28,8 +28,12 @@ One control period, in this order:
    most M - 1 updates once per run (9 at the default M); we leave it.
 
 Per-lap metrics (the "episodes" of the results are laps): ``punishments``, ``errors``
-(periods the human considered wrong, punished or not: the ground truth a reader wants
-beside the noisy reinforcement), ``bumps``, ``steps``, ``duration_s``, ``completed``,
+(periods a fair observer calls wrong, punished or not: the default human's judgement
+whatever this human's, :meth:`~hrljax.advisors.punisher.Punisher.error`; the ground truth
+a reader wants beside the noisy reinforcement, the same yardstick for robots taught by
+different humans), ``judged_wrong`` (the periods this human considered wrong: ``errors``
+for every human who judges as the default one does, more for an anticipating or strict
+one), ``bumps``, ``steps``, ``duration_s``, ``completed``,
 ``unseen`` (1 on the unseen map), ``deviation`` (mean distance from the path, m),
 ``predicted_tbf_s`` (mean of the ensemble's own Tbf estimate, Eq. 3),
 ``punishments_training`` and ``punishments_first`` (the punishments of this lap if it is
@@ -61,10 +65,12 @@ from hrljax.core.settings import Float, Int, Schema
 from hrljax.core.tree import tree_where
 from hrljax.core.types import PUNISHMENTS, MetricSpec, Trial
 
-SUMS = ("punishments", "errors", "bumps", "steps", "deviation", "predicted_tbf_s")
+SUMS = ("punishments", "errors", "judged_wrong", "bumps", "steps", "deviation", "predicted_tbf_s")
 TRIAL_METRICS = (
     MetricSpec("punishments", "episode", "punishments the human gave in the lap", "", -1),
-    MetricSpec("errors", "episode", "control periods the human considered wrong (punished or not)", "", -1),
+    MetricSpec("errors", "episode", "control periods a fair observer calls wrong (the default human's "
+               "judgement, whatever this human's; punished or not)", "", -1),
+    MetricSpec("judged_wrong", "episode", "control periods this human considered wrong (punished or not)", "", -1),
     MetricSpec("bumps", "episode", "commands stopped by a wall", "", -1),
     MetricSpec("steps", "episode", "control periods of the lap", "", 0),
     MetricSpec("duration_s", "episode", "time of the lap", "s", -1),
@@ -155,14 +161,18 @@ class LifelongTrial(Trial):
             _, es, _, _, info = env.step(k(keys.ENV), c.es, action, ep)
             conduct = Conduct(info["deviation"], info["heading_error"], info["bump"], info["offset"], info["drift"])
             punished, _ = advisor.advise(k(keys.ADVISOR), (), conduct, ap)
-            wrong = advisor.wrong(conduct, ap)
+            # the fair observer's yardstick, and this human's own judgement (the same for
+            # every human who judges as the default one does)
+            error, wrong = advisor.error(conduct), advisor.wrong(conduct, ap)
             ls = learner.reinforce(jax.random.fold_in(k(keys.LEARNER), 1), ls, punished, dt, lp)
             where = es.pos  # where the period ended (and the punishment was given)
             es = tree_where(punished, env.relocate(jax.random.fold_in(k(keys.ENV), 1), es, ep)[1], es)
             here = jnp.arange(n_laps) == c.lap
-            values = {"punishments": punished, "errors": wrong, "bumps": info["bump"], "steps": True,
-                      "deviation": info["deviation"], "predicted_tbf_s": u}
-            sums = {name: c.sums[name] + here * jnp.asarray(values[name], jnp.float32) for name in SUMS}
+            values = {"punishments": punished, "errors": error, "judged_wrong": wrong, "bumps": info["bump"],
+                      "steps": True, "deviation": info["deviation"], "predicted_tbf_s": u}
+            # a select, not here * value: a product beside the add may be contracted into an FMA
+            # in one program and not in another (a run alone and in a batch then round apart)
+            sums = {name: c.sums[name] + jnp.where(here, jnp.asarray(values[name], jnp.float32), 0.0) for name in SUMS}
             done = es.progress >= (c.laps_on_map + 1) * env.path_length(es.map, ep)
             summary = {name: jnp.where(here & done, v, c.summary[name]) for name, v in learner.lap_summary(ls).items()}
             lap = c.lap + done
@@ -234,7 +244,8 @@ class LifelongTrial(Trial):
         clean = training & (from_here(pun) == 0) & (from_here(1.0 - completed.astype(jnp.float32)) == 0)
 
         return {
-            "punishments": pun, "errors": sums["errors"], "bumps": sums["bumps"], "steps": steps,
+            "punishments": pun, "errors": sums["errors"], "judged_wrong": sums["judged_wrong"], "bumps": sums["bumps"],
+            "steps": steps,
             "duration_s": duration, "completed": completed.astype(jnp.float32),
             "unseen": (~training).astype(jnp.float32),
             "deviation": sums["deviation"] / jnp.maximum(steps, 1.0),
