@@ -244,6 +244,18 @@ def test_trace_is_the_same_run_and_draws(tmp_path, monkeypatch):
     rec = jax.tree.map(np.asarray, jax.jit(trial.make(env, learner, adv, trace_steps=4000))(key, params))
     live = rec["live"]
     assert live.sum() == m["steps"].sum() and not live[-1]  # the whole run, and then nothing
+    # in segments (what the figure runs, so that Ctrl-C stops it between them): the same
+    # records (the robot's position to float rounding: XLA compiles a scan of another length
+    # as other code), and no segment after the one in which the run ended
+    trace = trial.make(env, learner, adv, trace_steps=4000)
+    parts = trace.segments(key, params, every=333)
+    n = len(parts["live"])
+    assert n < 4000 and n == 333 * (int(live.sum()) // 333 + 1) and not parts["live"][-1]
+    for name, v in parts.items():
+        if v.dtype.kind == "f":
+            np.testing.assert_allclose(v, rec[name][:n], rtol=1e-5, atol=1e-6, err_msg=name)
+        else:
+            np.testing.assert_array_equal(v, rec[name][:n], err_msg=name)
     for lap in (0, 1):
         assert rec["punished"][live & (rec["lap"] == lap)].sum() == m["punishments"][lap]
     from hrljax.envs.wall_follow import put_back

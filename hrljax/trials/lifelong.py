@@ -101,6 +101,35 @@ class Carry(NamedTuple):
     completed: jax.Array
 
 
+class Trace:
+    """A run's course, period by period: ``trace(run_key, params)`` all ``steps`` periods in
+    one program, or :meth:`segments`, ``every`` periods a program until the run is done, which
+    a caller between them may stop (Ctrl-C) and which ends where the run ends."""
+
+    def __init__(self, first, segment, steps: int):
+        self.first, self.segment, self.steps = first, segment, steps
+
+    def __call__(self, run_key, p):
+        return self.segment(run_key, p, self.first(run_key, p), self.steps)[1]
+
+    def segments(self, run_key, p, every: int = 1000):
+        """The records of up to ``steps`` periods, ``every`` periods at a time, concatenated;
+        the same records as the whole program's first periods."""
+        import numpy as np  # the records are pictures' inputs: on the host
+
+        every = max(1, min(every, self.steps))
+        start = jax.jit(self.first)
+        step = jax.jit(self.segment, static_argnums=3)
+        c, parts, done = start(run_key, p), [], 0
+        while done < self.steps:
+            c, recs = step(run_key, p, c, min(every, self.steps - done))
+            parts.append(jax.tree.map(np.asarray, recs))
+            done += len(parts[-1]["live"])
+            if not parts[-1]["live"][-1]:  # the run is over: the rest would be dead periods
+                break
+        return {k: np.concatenate([r[k] for r in parts]) for k in parts[0]}
+
+
 @register
 class LifelongTrial(Trial):
     name = "lifelong"
@@ -132,9 +161,10 @@ class LifelongTrial(Trial):
         return TRIAL_METRICS + tuple(learner.metrics)
 
     def make(self, env, learner, advisor=None, return_state=False, trace_steps=0):
-        """``trial(run_key, params)``; with ``trace_steps`` > 0 instead a function that runs
-        that many periods (or until the laps are done) and returns per-period arrays
-        ``x, y, punished, unseen, lap`` for pictures (the same body, so the same run)."""
+        """``trial(run_key, params)``; with ``trace_steps`` > 0 instead a :class:`Trace`
+        that runs that many periods (or until the laps are done) and returns per-period
+        arrays ``x, y, punished, unseen, lap, live`` for pictures (the same body, so the same
+        run), whole or in segments."""
         missing = [h for h in LEARNER_HOOKS if not callable(getattr(learner, h, None))]
         if missing:
             raise SpecError(f"trial 'lifelong' needs a learner with IT_bf's hooks ({', '.join(missing)} missing): "
@@ -201,7 +231,7 @@ class LifelongTrial(Trial):
             return p["trial"]["lap_budget"] * (n_train * per_lap[0] + n_unseen * per_lap[1])
 
         if trace_steps:
-            def trace(run_key, p):
+            def segment(run_key, p, c, length):
                 cap = budget(p)
 
                 def scan_body(c, _):
@@ -209,10 +239,9 @@ class LifelongTrial(Trial):
                     new, rec = body(run_key, p, c)
                     return tree_where(live, new, c), {**rec, "live": live}
 
-                _, recs = lax.scan(scan_body, first(run_key, p), None, length=int(trace_steps))
-                return recs
+                return lax.scan(scan_body, c, None, length=length)
 
-            return trace
+            return Trace(first, segment, int(trace_steps))
 
         def trial(run_key, p):
             cap = budget(p)
