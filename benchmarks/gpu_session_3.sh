@@ -35,6 +35,8 @@
 #   phase 14: a gamma slice of dqn_table_grid at the paper's 50 000 episodes (alpha 0.005, gamma 0.1 and 0.9,
 #            greedy and 10-greedy, 84 x 84 RGB, 20 runs a cell: one program of 80 runs; Fig. 10a's
 #            "higher OPCR at lower gamma"); saved every 5 000 episodes, a rerun continues a cut-off call
+#   phase 15: IT_bf's four kinds of human alone (itbf_human_kinds, 256 robots each; about 5 min on an
+#            H200), remade for the fair observer's errors of 2026-12-24 (README, IT_bf)
 #   phase 12: the CQ(lambda) advisor sweep at its GPU replicates (576 cells x 200 runs, kinematic; README,
 #            CQ(lambda)), then IT_bf wall following at 1000 robots in the time left (phase 7's first half)
 # 2026-12-14 on one H100, with the MJX numerics of that morning (two Newton iterations,
@@ -98,6 +100,7 @@ case "$phase" in
 14) run $((${BUDGET_S:-585} - SECONDS)) python3 -m hrljax.cli run dqn_table_grid --checkpoint-every 5000 \
       --set learner.alpha=0.005 --set 'learner.gamma=[0.1,0.9]' --set 'learner.epsilon=[0.0,0.1]' \
       --set env.image_size=84x84 --out gpu_results/dqn_table_grid_gamma_slice ;;
+15) run 585 python3 -m hrljax.cli run itbf_human_kinds --quiet --out gpu_results/itbf_human_kinds ;;
 6) run 130 python3 benchmarks/bench_mjx.py --runs 1,1000,2000,10000,32000 --repeats 1 --out "$OUT/bench_mjx.json"
    cp "$OUT/bench_mjx.json" /tmp/var/default.json
    variant cmdbuf "$cmdbuf" --actions 20 --repeats 1  # as the benchmark measured the default

@@ -192,8 +192,14 @@ def show_reporting(spec, grid) -> None:
     if spec.figures:
         print("figures:")
         for f in spec.figures:
-            axes = f", x {f.x}, y {f.y}" + (f", facet {f.facet}" if f.facet else "") if f.kind == "heatmap" else ""
-            print(f"  {f.file}: {f.kind} of {f.metric}{axes}; {where(f.where, f'figure {f.name}')}")
+            run = (f"the median run by {read(f.metric, f.window)}" if f.replicate == "median"
+                   else f"replicate {f.replicate}")
+            what = {"episodes": f"{f.metric} per {row}",
+                    "heatmap": f"{read(f.metric, f.window)}, x {f.x}, y {f.y}" + (f", facet {f.facet}" if f.facet else ""),
+                    "policy": f"the greedy policy of {run} after learning, {f.steps} actions",
+                    "trajectory": f"the course of {run} while it learns, its first {f.steps} steps"}.get(f.kind, f.kind)
+            one_run = f.kind in ("policy", "trajectory") and len(grid.select(f.where, f"figure {f.name}")) > 1
+            print(f"  {f.file}: {what}; {where(f.where, f'figure {f.name}')}" + ("; of the first" if one_run else ""))
 
 
 def cmd_run(args) -> int:

@@ -445,7 +445,7 @@ def test_set_condition_runs_only_the_named_conditions_and_their_runs_are_reused(
     assert ("rejection only vs no input: eval80; a condition = \"rejection only\": 2 cells; "
             "b condition = \"no input\": 0 cells (none here: left out)") in shown
     assert "no input (median): 111 (eval80, condition" in shown
-    assert "fig3b.png: episodes of eval_reward; trial.eval_policy = \"shared\": 1 cell" in shown
+    assert "fig3b.png: eval_reward per episode; trial.eval_policy = \"shared\": 1 cell" in shown
     assert "tables: eval_reward, reward, advice_given, over all episodes and the last 10; threshold eval80" in shown
     assert main(["show", "q_lambda_bag_shake", "--set", "condition=x"]) == 2
     assert "this experiment has no [[condition]] entries" in capsys.readouterr().err
@@ -453,6 +453,9 @@ def test_set_condition_runs_only_the_named_conditions_and_their_runs_are_reused(
     shown = capsys.readouterr().out
     assert "CQ(lambda) vs Q(lambda), last 10 episodes: duration_s over the last 10, reward over the last 10; a" in shown
     assert "10.4 (duration_s over all episodes, learner = \"q_lambda\": 2 cells)" in shown
+    assert main(["show", "itbf_wall_following"]) == 0  # a figure of one run says which (it said 'trajectory of ;')
+    assert "trajectory.png: the course of replicate 0 while it learns, its first 12000 steps; all cells" in \
+        capsys.readouterr().out
 
 
 def test_a_selection_naming_a_value_no_run_takes_is_refused_before_running(tmp_path, capsys):

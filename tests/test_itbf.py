@@ -295,11 +295,21 @@ def test_the_experiment_runs_end_to_end_from_the_command_line(tmp_path, monkeypa
     small = ["env.laser_beams=15", "learner.n_decision=4", "learner.n_observation=2", "learner.max_states=24",
              "trial.laps=1", "trial.unseen_laps=1", "learner.beta1=[0.05, 0.1]"]
     text = cli_run_small("itbf_wall_following", out, small)
-    assert "laps in the hall before it performs without errors" in text and "| 7.00 |" in text
+    assert "the first lap in the hall without errors" in text and "| 7.00 |" in text
     assert "| laps to clean_lap |" in text  # a lap is the row here, not an episode
-    for name in ("trajectory.png", "punishments_per_lap.png", "predicted_tbf.png"):
+    for name in ("trajectory.png", "punishments_per_lap.png", "punish_rate.png", "predicted_tbf.png"):
         assert (out / name).stat().st_size > 10_000, name
     assert "learner.beta1=0.05, replicate 0; cell 0, the first of the 2 cells it selects" in titles["trajectory.png"]
+    assert "not among the runs saved" not in titles["trajectory.png"]
+    # a folder still running whose saved runs lack the figure's run: drawn from its key, and said
+    from hrljax.experiment.policy import render_run_figure
+    from hrljax.experiment.reduce import Context, per_run_stats
+
+    ctx = Context.load(out)
+    prs = per_run_stats(ctx, ctx.runs())
+    render_run_figure(ctx, next(f for f in ctx.figures if f.kind == "trajectory"), prs[prs["replicate"] != 0])
+    assert "replicate 0; cell 0, the first of the 2 cells it selects; not among the runs saved yet" in \
+        titles["trajectory.png"]
 
 
 def test_bad_settings_are_named_before_anything_compiles(tmp_path, capsys):

@@ -112,6 +112,8 @@ def render_run_figure(ctx, fig_spec, prs) -> None:
         which = f"replicate {replicate}, the median run by {column} ({median:.3g})"
     if len(cells) > 1:
         which += f"; cell {cell['index']}, the first of the {len(cells)} cells it selects"
+    if not ((prs["cell"] == cell["index"]) & (prs["replicate"] == replicate)).any():
+        which += "; not among the runs saved yet: rerun from its key"  # a folder still running
     label = ", ".join([f"{k}={v}" for k, v in cell["label"].items() if v is not None] + [which])
     if fig_spec.kind == "trajectory":
         comps, params, run_key = run_of(ctx, cell["index"], replicate)
