@@ -101,6 +101,62 @@ def test_too_few_physics_steps_for_the_servo_is_a_named_error(capsys):
     assert main(["show", "q_lambda_bag_shake", "--set", "env.mjx_substeps=4"]) == 0
 
 
+def test_the_empty_bags_swing_bound_is_read_from_mujocos_own_model(capsys):
+    """From a user walkthrough: at 30 g objects, zeta 0.9, a 1 g bag or 20 objects the
+    physics turned NaN once the bag emptied (the damping is set for the loaded bag and
+    integrated explicitly), and the run wrote ordinary-looking numbers. The check's c h / I
+    equals the one MuJoCo's C model gives (its damping written by the reference, the
+    inertia 1 / (M^-1)_hh of the empty bag's swing hinge); past the bound the CLI refuses
+    in one line, with the steps that would do; the defaults are far inside."""
+    import mujoco
+
+    from hrljax.cli import main
+    from hrljax.envs.bag_shake.mjx import SWING_STABLE_CH_I, empty_swing_ratio, longest_move
+
+    defaults = {k: float(v) for k, v in KinematicBagShake.schema.defaults().items() if isinstance(v, (int, float))}
+    for over in ({}, {"object_mass_g": 30.0}, {"swing_damping": 0.9, "bag_length_m": 0.4}, {"bag_mass_g": 1.0}):
+        p = dict(defaults, **over)
+        ref = BagShakeMujocoReference(p, 0.6, 1e3, np.ones(5, np.float32))
+        mujoco.mj_forward(ref.m, ref.d)
+        dof = ref._dof("swing_x")
+        unit = np.zeros(ref.m.nv)
+        unit[dof] = 1.0
+        inv = np.zeros(ref.m.nv)
+        mujoco.mj_solveM(ref.m, ref.d, inv.reshape(1, -1), unit.reshape(1, -1))
+        h = longest_move(p)[1] / 48
+        assert empty_swing_ratio(48, 5, p) == pytest.approx(ref.m.dof_damping[dof] * h * inv[dof], rel=1e-3), over
+    assert empty_swing_ratio(48, 5, defaults) < 0.45 * SWING_STABLE_CH_I
+
+    def show(*sets):
+        code = main(["show", "q_lambda_bag_shake_mjx", *[a for s in sets for a in ("--set", s)]])
+        return code, capsys.readouterr().err
+
+    for bad, need in (("env.object_mass_g=30", 60), ("env.swing_damping=0.9", 62), ("env.n_objects=20", 80)):
+        code, err = show(bad)
+        assert code == 2 and "once the bag is empty" in err and f"mjx_substeps >= {need}" in err, err
+        assert "Traceback" not in err and err.count("\n") <= 3
+        assert show(bad, f"env.mjx_substeps={need}")[0] == 0
+    assert show("env.object_mass_g=20")[0] == 0  # 1.6: inside the bound
+    assert main(["show", "q_lambda_bag_shake", "--set", "env.object_mass_g=30"]) == 0  # kinematic: not concerned
+
+
+def test_a_run_whose_physics_goes_non_finite_has_a_nan_time():
+    """Past every bound (2 kg objects, which the check above refuses): the physics is NaN
+    within the first move, and the step's time to empty says so, so that the runner counts
+    the run among the non-finite ones instead of a bag that never emptied."""
+    env = KinematicBagShake.build(STATIC)
+    ok, bad = (KinematicBagShake.schema.leaves(**over) for over in ({}, {"object_mass_g": 2000.0}))
+
+    def one(p):
+        _, state = env.reset(jax.random.key(0), p)
+        return env.step(jax.random.key(0), state, jnp.int32(grid.state_index(1, 3)), p)
+
+    for p, finite in ((ok, True), (bad, False)):
+        _, state, _, _, info = jax.jit(one)(p)
+        assert bool(jnp.all(jnp.isfinite(state.qpos))) is finite
+        assert bool(jnp.isfinite(info["duration_s"])) is finite
+
+
 def test_reference_refuses_another_object_count():
     p = {s.name: float(s.default) for s in KinematicBagShake.schema if s.kind == "float"}
     with pytest.raises(ValueError, match="five objects"):

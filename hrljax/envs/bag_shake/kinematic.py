@@ -278,17 +278,22 @@ class KinematicBagShake(Env):
 
     @classmethod
     def resolve_static(cls, static, dynamic_values):
-        """On the MJX backend, refuse physics steps too long for the gripper servo
-        (:func:`hrljax.envs.bag_shake.mjx.check_step_stability`), cell by cell."""
+        """On the MJX backend, refuse physics steps too long for the gripper servo or for the
+        empty bag's swing damping (:func:`hrljax.envs.bag_shake.mjx.check_step_stability`,
+        :func:`~hrljax.envs.bag_shake.mjx.check_swing_stability`), cell by cell."""
         if static.get("backend", "kinematic") == "mjx":
-            from hrljax.envs.bag_shake.mjx import check_step_stability
+            from hrljax.envs.bag_shake.mjx import check_step_stability, check_swing_stability
 
-            names = ("spacing_mm", "speed_mm_s", "accel_m_s2", "dwell_s", "servo_hz")
-            n = max((len(dynamic_values[k]) for k in names if k in dynamic_values), default=1)
-            columns = [dynamic_values.get(k, [cls.schema[k].default] * n) for k in names]
-            distinct = sorted({tuple(map(float, row)) for row in zip(*columns)})  # usually one
-            substeps = static.get("mjx_substeps", cls.schema["mjx_substeps"].default)
-            check_step_stability(int(substeps), [dict(zip(names, row)) for row in distinct])
+            def cells(names):  # each distinct combination of these settings among the cells
+                n = max((len(dynamic_values[k]) for k in names if k in dynamic_values), default=1)
+                columns = [dynamic_values.get(k, [cls.schema[k].default] * n) for k in names]
+                return [dict(zip(names, row)) for row in sorted({tuple(map(float, r)) for r in zip(*columns)})]
+
+            motion = ("spacing_mm", "speed_mm_s", "accel_m_s2", "dwell_s")
+            substeps = int(static.get("mjx_substeps", cls.schema["mjx_substeps"].default))
+            check_step_stability(substeps, cells(motion + ("servo_hz",)))
+            check_swing_stability(substeps, int(static.get("n_objects", cls.schema["n_objects"].default)),
+                                  cells(motion + ("swing_damping", "bag_mass_g", "object_mass_g", "bag_length_m")))
         return static
 
     @classmethod

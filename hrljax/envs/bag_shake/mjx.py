@@ -77,7 +77,10 @@ unstable (random moves open 94 %): the gripper's servo, integrated explicitly, n
 ``2 pi servo_hz h < 2 (sqrt 2 - 1)`` on the longest move, and an experiment asking for
 fewer steps is refused (:func:`check_step_stability`). Set ``mjx_substeps`` to 192 for
 outcomes within 1.2 % of 384's. Integration: semi-implicit Euler (joint damping is
-explicit: ``eulerdamp`` is off, the swing damping is far inside its stability bound);
+explicit: ``eulerdamp`` is off; the swing damping, set for the loaded bag, is inside its
+stability bound once the bag is empty, 0.81 of 2 at the defaults, and a cell that would cross
+it is refused, :func:`check_swing_stability`; a run whose physics turns non-finite anyway
+has a NaN time to empty, so the runner counts it among the non-finite runs);
 Newton solver with ``mjx_iterations`` and
 ``mjx_ls_iterations`` (the model has 20 DOFs and at most 20 constraint rows, 35 with
 table friction; the solver is warm-started from the previous step's acceleration, which
@@ -232,6 +235,16 @@ GRIPPER_MASS_KG = 1.0
 SERVO_STABLE_WH = 2.0 * (np.sqrt(2.0) - 1.0)
 
 
+def longest_move(c: dict) -> tuple[float, float]:
+    """``(reach_mm, seconds)`` of the longest legal move of a cell with these ``spacing_mm``,
+    ``speed_mm_s``, ``accel_m_s2`` and ``dwell_s``: the move whose physics step is longest."""
+    unit = grid.UNIT_POS
+    reach = max(float(np.linalg.norm(unit[b] - unit[a])) for a, b in zip(*np.nonzero(grid.LEGAL)))
+    delta = np.array([reach * c["spacing_mm"] * 1e-3, 0.0, 0.0], np.float32)
+    durations, _ = move_phases(delta, c["speed_mm_s"] * 1e-3, c["accel_m_s2"], c["dwell_s"])
+    return reach * c["spacing_mm"], float(np.sum(durations))
+
+
 def check_step_stability(substeps: int, cells: list[dict]) -> None:
     """Refuse ``mjx_substeps`` too few for the gripper servo to be integrated stably in any
     cell (``cells``: each cell's ``spacing_mm``, ``speed_mm_s``, ``accel_m_s2``,
@@ -239,21 +252,65 @@ def check_step_stability(substeps: int, cells: list[dict]) -> None:
     ``2 pi servo_hz h`` below :data:`SERVO_STABLE_WH`. (At 24 steps and the defaults it is
     0.86: random moves then open 94 % of knots, against 2.7 % at 48;
     ``benchmarks/bag_shake_mjx_runs.py substeps``.)"""
-    unit = grid.UNIT_POS
-    reach = max(float(np.linalg.norm(unit[b] - unit[a])) for a, b in zip(*np.nonzero(grid.LEGAL)))
     for c in cells:
-        delta = np.array([reach * c["spacing_mm"] * 1e-3, 0.0, 0.0], np.float32)
-        durations, _ = move_phases(delta, c["speed_mm_s"] * 1e-3, c["accel_m_s2"], c["dwell_s"])
-        longest = float(np.sum(durations))
+        reach_mm, longest = longest_move(c)
         w = 2.0 * np.pi * c["servo_hz"]
         if w * longest / substeps >= SERVO_STABLE_WH:
             need = int(np.floor(w * longest / SERVO_STABLE_WH)) + 1
             raise SpecError(
                 f"env.mjx_substeps = {substeps} is too few for this cell (servo_hz = {c['servo_hz']:g}): the "
-                f"longest move ({reach * c['spacing_mm']:.0f} mm) lasts {longest:.3f} s, a physics step "
+                f"longest move ({reach_mm:.0f} mm) lasts {longest:.3f} s, a physics step "
                 f"{1e3 * longest / substeps:.1f} ms, and the gripper's servo is integrated stably only "
                 f"below {1e3 * SERVO_STABLE_WH / w:.1f} ms (2 pi servo_hz h < 2 (sqrt 2 - 1)); allowed: "
                 f"mjx_substeps >= {need} (the default is 48)")
+
+
+def swing_damping_coefficient(zeta, m_bag, m_load, length):
+    """The swing hinge's damping (N m s): damping ratio ``zeta`` of the loaded compound
+    pendulum's small swing, ``2 zeta I omega`` with ``I = m_bag L^2 / 3 + m_load L^2`` about
+    the gripper and ``omega = sqrt(g (m_bag L / 2 + m_load L) / I)`` (masses in kg)."""
+    i_pivot = m_bag * length * length / 3.0 + m_load * length * length
+    omega = jnp.sqrt(G * (0.5 * m_bag * length + m_load * length) / i_pivot)
+    return 2.0 * zeta * i_pivot * omega
+
+
+# Explicit (semi-implicit Euler) damping c on a DOF of inertia I is stable iff c h / I < 2;
+# refused from 95 % of that.
+SWING_STABLE_CH_I = 0.95 * 2.0
+
+
+def empty_swing_ratio(substeps: int, n_objects: int, c: dict) -> float:
+    """``c h / I`` of the swing hinge once the bag is empty, at the cell's longest physics
+    step (see :func:`check_swing_stability`)."""
+    _, longest = longest_move(c)
+    m_bag, m_load, length = c["bag_mass_g"] * 1e-3, n_objects * c["object_mass_g"] * 1e-3, c["bag_length_m"]
+    damping = float(swing_damping_coefficient(c["swing_damping"], m_bag, m_load, length))
+    # the empty bag about the gripper, less its coupling to the gripper's slide: 1 / (M^-1)_hh
+    i_empty = m_bag * length * length / 3.0 - (0.5 * m_bag * length) ** 2 / (GRIPPER_MASS_KG + m_bag)
+    return damping * longest / substeps / i_empty
+
+
+def check_swing_stability(substeps: int, n_objects: int, cells: list[dict]) -> None:
+    """Refuse cells whose swing damping, integrated explicitly (``eulerdamp`` off), diverges
+    once the bag is empty: the damping is set for the loaded pendulum
+    (:func:`swing_damping_coefficient`), and when the last object has left, only the bag's
+    own inertia about the gripper, ``m_bag L^2 / 3`` less its coupling to the gripper,
+    carries it, so ``c h / I`` grows by the load's share; past 2 the physics turns NaN a few
+    steps later (0.81 at the defaults: 10 g objects, a 5 g bag, zeta 0.3, 48 steps; 2.4 at
+    30 g objects or zeta 0.9). ``cells``: each cell's ``spacing_mm``, ``speed_mm_s``,
+    ``accel_m_s2``, ``dwell_s``, ``swing_damping``, ``bag_mass_g``, ``object_mass_g`` and
+    ``bag_length_m``."""
+    for c in cells:
+        ratio = empty_swing_ratio(substeps, n_objects, c)
+        if ratio >= SWING_STABLE_CH_I:
+            need = int(np.floor(ratio * substeps / SWING_STABLE_CH_I)) + 1
+            raise SpecError(
+                f"env.mjx_substeps = {substeps} is too few for this cell's swing (swing_damping = "
+                f"{c['swing_damping']:g}, {n_objects} objects of {c['object_mass_g']:g} g, bag_mass_g = "
+                f"{c['bag_mass_g']:g}, bag_length_m = {c['bag_length_m']:g}): the damping set for the loaded bag, "
+                f"integrated explicitly, gives c h / I = {ratio:.2f} once the bag is empty, and it diverges "
+                f"(NaN physics) from 2; allowed: mjx_substeps >= {need}, or a lighter load, a heavier bag or a "
+                f"smaller swing_damping")
 
 
 def object_offsets(n: int) -> np.ndarray:
@@ -500,10 +557,8 @@ class MjxBagShake(KinematicBagShake):
 
         # swing damping: damping ratio zeta of the loaded compound pendulum's small swing
         m_load = n * m_obj
-        i_pivot = m_bag * length * length / 3.0 + m_load * length * length
-        omega = jnp.sqrt(G * (0.5 * m_bag * length + m_load * length) / i_pivot)
         damping = jnp.asarray(mm.dof_damping, jnp.float32).at[self.swing_dof].set(
-            2.0 * p["swing_damping"] * i_pivot * omega)
+            swing_damping_coefficient(p["swing_damping"], m_bag, m_load, length))
 
         # the servo: kp = M w^2, kv = 2 M w (critically damped) for the whole moving mass
         w = 2.0 * jnp.pi * jnp.asarray(p["servo_hz"], jnp.float32)
@@ -606,6 +661,11 @@ class MjxBagShake(KinematicBagShake):
         emptied = registered == n
         truncated = (new.step >= self.max_steps) & ~emptied
         duration = jnp.where(emptied, jnp.max(jnp.where(jnp.isfinite(new.reg_s), new.reg_s, 0.0)), new.time_s)
+        # physics gone non-finite (a setting past a stability bound that no check caught):
+        # a NaN time, so that the runner counts the run among the non-finite ones, not a
+        # bag that merely never emptied
+        physics_ok = jnp.all(jnp.isfinite(new.qpos)) & jnp.all(jnp.isfinite(new.qvel))
+        duration = jnp.where(physics_ok, duration, jnp.nan)
         unit = jnp.asarray(grid.UNIT_POS)
         delta = unit[action] - unit[state.pos]
         moved = jnp.sum(delta**2) > 0
