@@ -108,8 +108,11 @@ def test_median_run_is_the_run_nearest_the_cells_median():
                         "replicate": [0, 1, 2, 3, 4, 0, 1, 2],
                         "share_y:last": [0.875, 0.125, np.nan, 0.5, 0.625, 0.75, 0.25, 0.375]})
     # cell 0's finite values: median 0.5625, 0.5 and 0.625 equally near (binary-exact): the lower replicate
-    assert median_run(prs, 0, "share_y:last") == (3, 0.5625)
-    assert median_run(prs, 1, "share_y:last") == (2, 0.375)
+    assert median_run(prs, 0, "share_y:last") == (3, 0.5625, 0.5)
+    assert median_run(prs, 1, "share_y:last") == (2, 0.375, 0.375)
+    # a tie float rounding breaks (|0.7 - 0.4| > |0.1 - 0.4| by 6e-17): still the lower replicate
+    two = pd.DataFrame({"cell": [0, 0], "replicate": [0, 1], "share_y:last": [0.7, 0.1]})
+    assert median_run(two, 0, "share_y:last") == (0, pytest.approx(0.4), 0.7)
     prs.loc[prs["cell"] == 1, "share_y:last"] = np.nan
     with pytest.raises(ResultsError, match="no run of cell 1 has a finite 'share_y:last'"):
         median_run(prs, 1, "share_y:last")

@@ -81,16 +81,19 @@ def check_run_figure(grid, fig_spec) -> None:
         raise SpecError(f"{what}: learner {learner_cls.name} cannot report a greedy policy")
 
 
-def median_run(prs, cell_index: int, column: str) -> tuple[int, float]:
+def median_run(prs, cell_index: int, column: str) -> tuple[int, float, float]:
     """The replicate of cell ``cell_index`` whose per-run ``column`` is nearest the cell's
-    median over its finite runs (the lowest such replicate on a tie), and that median."""
+    median over its finite runs (the lowest such replicate on a tie, also a tie that float
+    rounding breaks: two runs either side of their median), that median and the run's value."""
     block = prs[(prs["cell"] == cell_index) & np.isfinite(prs[column].to_numpy(np.float64))]
     if not len(block):
         raise ResultsError(f"no run of cell {cell_index} has a finite '{column}' to take the median of")
     values = block[column].to_numpy(np.float64)
     median = float(np.median(values))
-    order = np.lexsort((block["replicate"].to_numpy(), np.abs(values - median)))
-    return int(block["replicate"].to_numpy()[order[0]]), median
+    dist = np.abs(values - median)
+    near = dist <= dist.min() + 1e-9 * max(1.0, abs(median))
+    pick = np.flatnonzero(near)[np.argmin(block["replicate"].to_numpy()[near])]
+    return int(block["replicate"].to_numpy()[pick]), median, float(values[pick])
 
 
 def render_run_figure(ctx, fig_spec, prs) -> None:
@@ -108,8 +111,8 @@ def render_run_figure(ctx, fig_spec, prs) -> None:
     replicate, which = fig_spec.replicate, f"replicate {fig_spec.replicate}"
     if replicate == "median":
         column = stat_column(ctx, fig_spec.metric, fig_spec.window)
-        replicate, median = median_run(prs, cell["index"], column)
-        which = f"replicate {replicate}, the median run by {column} ({median:.3g})"
+        replicate, median, value = median_run(prs, cell["index"], column)
+        which = f"replicate {replicate}, the median run by {column} (its {value:.3g}; the cell's median {median:.3g})"
     if len(cells) > 1:
         which += f"; cell {cell['index']}, the first of the {len(cells)} cells it selects"
     if not ((prs["cell"] == cell["index"]) & (prs["replicate"] == replicate)).any():
