@@ -204,7 +204,7 @@ def show_reporting(spec, grid) -> None:
 
 def cmd_run(args) -> int:
     from hrljax.experiment.results import SPEC, TABLES, figure_files
-    from hrljax.experiment.runner import Interrupted, RunOptions, parse_memory, run_experiment
+    from hrljax.experiment.runner import Interrupted, RunOptions, parse_memory, results_dir, run_experiment, saved_runs
     from hrljax.experiment.spec import load_spec
 
     if args.seeds is not None and args.seeds < 1:
@@ -225,6 +225,11 @@ def cmd_run(args) -> int:
     try:
         result = run_experiment(spec, opts, console=console)
     except KeyboardInterrupt as stop:  # Interrupted once the runs have started, with what is saved
+        if not isinstance(stop, Interrupted):  # outside the runs: what the folder holds, not "nothing"
+            out = results_dir(spec, opts)
+            saved, total = saved_runs(spec, out)
+            if saved:
+                stop = Interrupted(out, saved, total, False)
         held = "nothing was run yet" if not isinstance(stop, Interrupted) else (
             f"{stop.done} of {stop.total} runs are saved in {stop.out}"
             + (", and the runs in progress at their last checkpoint" if stop.partial else ""))

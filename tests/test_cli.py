@@ -153,6 +153,22 @@ def test_ctrl_c_says_how_many_runs_are_saved(tmp_path, monkeypatch, capsys):
     err = capsys.readouterr().err
     assert f"interrupted: all 2 runs are saved in {tmp_path / 'o'}, its tables and figures are not all written" in err
     assert "nothing was run" not in err and "compute only the rest" not in err
+    monkeypatch.undo()  # a Ctrl-C that escapes the run's own accounting (a walkthrough saw one after every
+    from hrljax.experiment import runner  # run was saved): the message reads the folder, not "nothing was run"
+
+    real = runner.run_experiment
+
+    def then_stop(*args, **kwargs):
+        real(*args, **kwargs)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner, "run_experiment", then_stop)
+    assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o")]) == 130
+    err = capsys.readouterr().err
+    assert f"interrupted: all 2 runs are saved in {tmp_path / 'o'}" in err and "nothing was run" not in err
+    monkeypatch.setattr(runner, "run_experiment", stop)  # and one before anything is saved
+    assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "none")]) == 130
+    assert "interrupted: nothing was run yet" in capsys.readouterr().err
 
 
 def test_the_recorded_command_can_be_pasted_back():

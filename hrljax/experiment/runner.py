@@ -522,7 +522,7 @@ def run_experiment(spec: ExperimentSpec | str | Path, opts: RunOptions | None = 
     for group in grid.groups:  # components that cannot work together are named before any output
         group.trial()
     check_reporting(spec, grid)
-    out = Path(opts.out) if opts.out is not None else Path("results") / spec.name
+    out = results_dir(spec, opts)
     environment = environment_record()  # the code and machine as the run starts (the tree may change while it runs)
     store = ResultStore(out, grid, fresh=opts.fresh)
     check_partials(store, grid, segments)
@@ -583,12 +583,30 @@ def run_experiment(spec: ExperimentSpec | str | Path, opts: RunOptions | None = 
             store.write_meta(session_meta(spec, grid, environment, result, started, interrupted=True))
         raise Interrupted(out, saved, grid.n_runs, partial) from None
     if jax.process_index() == 0:
-        store.write_meta(session_meta(spec, grid, environment, result, started))
         try:
+            store.write_meta(session_meta(spec, grid, environment, result, started))
             reduce.write_summary(out)
         except KeyboardInterrupt:  # every run is saved: only the tables are missing
             raise Interrupted(out, grid.n_runs, grid.n_runs, False) from None
     return result
+
+
+def results_dir(spec: ExperimentSpec, opts: RunOptions) -> Path:
+    """The folder a run of ``spec`` writes: ``opts.out``, else ``results/NAME``."""
+    return Path(opts.out) if opts.out is not None else Path("results") / spec.name
+
+
+def saved_runs(spec: ExperimentSpec, out: Path) -> tuple[int, int]:
+    """How many runs of ``spec``'s grid ``out`` holds (0 where there is no such folder), and
+    how many the grid has: what a Ctrl-C outside the runs leaves, for its message."""
+    from hrljax.experiment.results import SPEC, load_done
+
+    grid = resolve(spec)
+    if not (Path(out) / SPEC).exists():
+        return 0, grid.n_runs
+    ours = {(c.cell_id, r) for c in grid.cells for r in range(grid.replicates)}
+    done = load_done(out)
+    return len(set(zip(done["cell_id"].astype(int), done["replicate"].astype(int))) & ours), grid.n_runs
 
 
 def session_meta(spec: ExperimentSpec, grid: Grid, environment: dict, result: RunResult, started: float,
