@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar, NamedTuple
 
 import jax
+import numpy as np
 
 from hrljax.core.settings import Schema
 
@@ -230,9 +231,39 @@ class Advisor(Component):
         return ()
 
 
+class Trace:
+    """A run's course, period by period: ``trace(run_key, params)`` all ``steps`` periods in
+    one program, or :meth:`segments`, ``every`` periods a program until the run is done, which
+    a caller between them may stop (Ctrl-C) and which ends where the run ends. ``first(run_key,
+    p)`` is the run's starting carry, ``segment(run_key, p, carry, length)`` runs ``length``
+    periods and returns ``(carry, records)``, per-period arrays with a boolean ``live`` (false
+    once the run is over)."""
+
+    def __init__(self, first, segment, steps: int):
+        self.first, self.segment, self.steps = first, segment, steps
+
+    def __call__(self, run_key, p):
+        return self.segment(run_key, p, self.first(run_key, p), self.steps)[1]
+
+    def segments(self, run_key, p, every: int = 1000):
+        """The records of up to ``steps`` periods, ``every`` periods at a time, concatenated;
+        the same records as the whole program's first periods."""
+        every = max(1, min(every, self.steps))
+        start = jax.jit(self.first)
+        step = jax.jit(self.segment, static_argnums=3)
+        c, parts, done = start(run_key, p), [], 0
+        while done < self.steps:
+            c, recs = step(run_key, p, c, min(every, self.steps - done))
+            parts.append(jax.tree.map(np.asarray, recs))
+            done += len(parts[-1]["live"])
+            if not parts[-1]["live"][-1]:  # the run is over: the rest would be dead periods
+                break
+        return {k: np.concatenate([r[k] for r in parts]) for k in parts[0]}
+
+
 class Trial(Component, abc.ABC):
     kind = "trial"
-    traces: ClassVar[bool] = False  # make(..., trace_steps=N) records a run's course (trajectory figures)
+    traces: ClassVar[bool] = False  # make(..., trace_steps=N) returns a Trace of a run's course (trajectory figures)
     # None, or a method ``segments(env, learner, advisor, every) -> (init, segment, length)``
     # that cuts a run into pieces of ``length`` <= ``every`` episodes with the same numbers, so
     # the runner can save runs in progress (``experiment.checkpoint_every``; EpisodicTrial)

@@ -121,10 +121,9 @@ def render_run_figure(ctx, fig_spec, prs) -> None:
     if fig_spec.kind == "trajectory":
         comps, params, run_key = run_of(ctx, cell["index"], replicate)
         trace = comps["trial"].make(comps["env"], comps["learner"], comps.get("advisor"), trace_steps=fig_spec.steps)
-        # in segments where the trial offers them: a Ctrl-C stops it within one (one program of
-        # 12 000 periods took a minute to notice), and it ends where the run ends
-        records = trace.segments(run_key, params) if hasattr(trace, "segments") else \
-            jax.tree.map(np.asarray, jax.jit(trace)(run_key, params))
+        # in segments: a Ctrl-C stops it within one (one program of 12 000 periods took a minute
+        # to notice), and it ends where the run ends
+        records = trace.segments(run_key, params)
         title = (fig_spec.title or "the run while it learns") + f" ({label})" + settings_line(ctx)
         comps["env"].draw_run(ctx.out / fig_spec.file, records, params["env"], title=title)
         return

@@ -576,8 +576,7 @@ def run_experiment(spec: ExperimentSpec | str | Path, opts: RunOptions | None = 
             CTRL_C.check()
     except KeyboardInterrupt:  # Ctrl-C: what is safe in the folder, for the message
         partial = any(store.partial_dir.glob("*.npz")) if store.partial_dir.exists() else False
-        ours = {(c.cell_id, r) for c in grid.cells for r in range(grid.replicates)}  # not the folder's other runs
-        saved = len(store.done_runs() & ours)
+        saved = len(store.done_runs() & grid_runs(grid))  # not the folder's other runs
         if (saved > result.skipped_runs or partial) and jax.process_index() == 0:
             # this session's record, which the session that finishes the folder keeps under "earlier"
             store.write_meta(session_meta(spec, grid, environment, result, started, interrupted=True))
@@ -596,6 +595,11 @@ def results_dir(spec: ExperimentSpec, opts: RunOptions) -> Path:
     return Path(opts.out) if opts.out is not None else Path("results") / spec.name
 
 
+def grid_runs(grid: Grid) -> set[tuple[int, int]]:
+    """Every run of ``grid`` as ``(cell_id, replicate)``, as a folder's done runs are keyed."""
+    return {(c.cell_id, r) for c in grid.cells for r in range(grid.replicates)}
+
+
 def saved_runs(spec: ExperimentSpec, out: Path) -> tuple[int, int]:
     """How many runs of ``spec``'s grid ``out`` holds (0 where there is no such folder), and
     how many the grid has: what a Ctrl-C outside the runs leaves, for its message."""
@@ -604,9 +608,8 @@ def saved_runs(spec: ExperimentSpec, out: Path) -> tuple[int, int]:
     grid = resolve(spec)
     if not (Path(out) / SPEC).exists():
         return 0, grid.n_runs
-    ours = {(c.cell_id, r) for c in grid.cells for r in range(grid.replicates)}
     done = load_done(out)
-    return len(set(zip(done["cell_id"].astype(int), done["replicate"].astype(int))) & ours), grid.n_runs
+    return len(set(zip(done["cell_id"].astype(int), done["replicate"].astype(int))) & grid_runs(grid)), grid.n_runs
 
 
 def session_meta(spec: ExperimentSpec, grid: Grid, environment: dict, result: RunResult, started: float,

@@ -63,7 +63,7 @@ from hrljax.core.errors import SpecError
 from hrljax.core.registry import register, require_advisor
 from hrljax.core.settings import Float, Int, Schema
 from hrljax.core.tree import tree_where
-from hrljax.core.types import PUNISHMENTS, MetricSpec, Trial
+from hrljax.core.types import PUNISHMENTS, MetricSpec, Trace, Trial
 
 SUMS = ("punishments", "errors", "judged_wrong", "bumps", "steps", "deviation", "predicted_tbf_s")
 TRIAL_METRICS = (
@@ -99,35 +99,6 @@ class Carry(NamedTuple):
     sums: dict
     summary: dict
     completed: jax.Array
-
-
-class Trace:
-    """A run's course, period by period: ``trace(run_key, params)`` all ``steps`` periods in
-    one program, or :meth:`segments`, ``every`` periods a program until the run is done, which
-    a caller between them may stop (Ctrl-C) and which ends where the run ends."""
-
-    def __init__(self, first, segment, steps: int):
-        self.first, self.segment, self.steps = first, segment, steps
-
-    def __call__(self, run_key, p):
-        return self.segment(run_key, p, self.first(run_key, p), self.steps)[1]
-
-    def segments(self, run_key, p, every: int = 1000):
-        """The records of up to ``steps`` periods, ``every`` periods at a time, concatenated;
-        the same records as the whole program's first periods."""
-        import numpy as np  # the records are pictures' inputs: on the host
-
-        every = max(1, min(every, self.steps))
-        start = jax.jit(self.first)
-        step = jax.jit(self.segment, static_argnums=3)
-        c, parts, done = start(run_key, p), [], 0
-        while done < self.steps:
-            c, recs = step(run_key, p, c, min(every, self.steps - done))
-            parts.append(jax.tree.map(np.asarray, recs))
-            done += len(parts[-1]["live"])
-            if not parts[-1]["live"][-1]:  # the run is over: the rest would be dead periods
-                break
-        return {k: np.concatenate([r[k] for r in parts]) for k in parts[0]}
 
 
 @register
@@ -200,8 +171,6 @@ class LifelongTrial(Trial):
             here = jnp.arange(n_laps) == c.lap
             values = {"punishments": punished, "errors": error, "judged_wrong": wrong, "bumps": info["bump"],
                       "steps": True, "deviation": info["deviation"], "predicted_tbf_s": u}
-            # a select, not here * value: a product beside the add may be contracted into an FMA
-            # in one program and not in another (a run alone and in a batch then round apart)
             sums = {name: c.sums[name] + jnp.where(here, jnp.asarray(values[name], jnp.float32), 0.0) for name in SUMS}
             done = es.progress >= (c.laps_on_map + 1) * env.path_length(es.map, ep)
             summary = {name: jnp.where(here & done, v, c.summary[name]) for name, v in learner.lap_summary(ls).items()}
