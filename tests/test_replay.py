@@ -78,6 +78,8 @@ def test_the_paper_strategy_replayed_is_the_simulated_expert_run_for_run(tmp_pat
     (["1,0,1,2,3,4,5,x"], HEADER, "answer 1, swing_z = '5'"),
     (["1,0,1,2,3,4,0,x", "3,0,1,2,3,4,0,x"], HEADER, "request column must number the answers 1, 2, ..., 2"),
     ([], HEADER, "holds no answers"),
+    (["1,0,1,2,3,4,0,x,0"], HEADER, "line 2: more fields than the header's 8"),  # not read one column over
+    (["1,2,0,1,2,3,4,0,x"], "request,Centre_X," + HEADER[len("request,"):], "has the column(s) centre_x more than once"),
 ])
 def test_bad_traces_are_named(tmp_path, rows, header, message):
     with pytest.raises(SpecError, match=message.replace("(", r"\(").replace(")", r"\)")):
@@ -95,7 +97,14 @@ def test_a_missing_trace_is_refused_before_anything_runs(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2 and "advisor.trace = 'nowhere.csv' is not allowed" in err and "no such file" in err
     assert "Traceback" not in err and not (tmp_path / "r").exists()
-    with pytest.raises(SpecError, match="needs the CSV file"):
+    bad = write(tmp_path, ["1,0,1,2,3,4,lots,x"])  # read when the settings are checked, named as the file names it
+    raw["advisor"] = {"name": ["linguistic", "replay"], "replay": {"trace": bad}}
+    exp.write_text(to_toml(raw))
+    code = main(["run", str(exp), "--quiet", "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err
+    assert code == 2 and f"advisor.replay.trace = {bad!r}, answer 1, swing_z = 'lots'" in err
+    assert "Traceback" not in err and not (tmp_path / "r").exists()
+    with pytest.raises(SpecError, match="needs its trace setting"):
         ReplayAdvisor({})
 
 

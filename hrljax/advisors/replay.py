@@ -32,6 +32,9 @@ folder made with other contents of the same file is not resumed into).
 
 from __future__ import annotations
 
+import csv
+import warnings
+
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
@@ -48,15 +51,28 @@ AFTER = ("keep", "last")
 
 
 def read_trace(path: str, where: str = "advisor.trace") -> np.ndarray:
-    """int32[answers, 2, 3]: the recorded answers, checked, in request order."""
+    """int32[answers, 2, 3]: the recorded answers, checked, in request order (``where``: the
+    setting's name in the experiment, for the errors)."""
     found = find_file(path)
     if found is None:
         raise SpecError(f"{where} = {path!r}: there is no such file")
     try:
-        df = pd.read_csv(found, dtype=str, skipinitialspace=True).fillna("")
+        with warnings.catch_warnings():  # pandas reads a row with a field too many one column over, or drops it
+            warnings.simplefilter("error", pd.errors.ParserWarning)
+            df = pd.read_csv(found, dtype=str, skipinitialspace=True, index_col=False).fillna("")
+    except pd.errors.ParserWarning:
+        with open(found, newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+        line = next(i for i, r in enumerate(rows) if len(r) > len(rows[0])) + 1
+        raise SpecError(f"{where} = {path!r}, line {line}: more fields than the header's {len(rows[0])} "
+                        "(a comma at the end of the line?)") from None
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as e:
         raise SpecError(f"{where} = {path!r} is not a readable CSV file ({e})") from None
     df.columns = [c.strip().lower() for c in df.columns]
+    twice = sorted({c for c in df.columns if list(df.columns).count(c) > 1})
+    if twice:
+        raise SpecError(f"{where} = {path!r} has the column(s) {', '.join(twice)} more than once "
+                        "(column names are read without regard to capitals)")
     missing = [c for c in COLUMNS if c not in df.columns]
     if missing:
         raise SpecError(f"{where} = {path!r} lacks the column(s) {', '.join(missing)}; "
@@ -88,7 +104,7 @@ class ReplayAdvisor(Advisor):
     name = "replay"
     answers = LINGUISTIC_ANSWERS
     schema = Schema((
-        FilePath("trace", "", source="a lab session's log",
+        FilePath("trace", "", source="a lab session's log", read=read_trace,
                  doc="CSV of the human's answers, one row per request: centre_x ... swing_z (see advisors/replay.py)"),
         Choice("after", "keep", AFTER, source="assumption",
                doc="after the last recorded answer: keep current everywhere, or repeat the last answer"),
@@ -98,7 +114,8 @@ class ReplayAdvisor(Advisor):
     def __init__(self, static=None):
         super().__init__(static)
         if not self.static.get("trace"):
-            raise SpecError("advisor.trace: the replay advisor needs the CSV file of the recorded answers")
+            raise SpecError("the replay advisor needs its trace setting (advisor.trace, or advisor.replay.trace "
+                            "in a grid over advisors): the CSV file of the recorded answers")
         self.trace = read_trace(self.static["trace"])
 
     init = LinguisticAdvisor.init  # the same state: the requests received so far

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -59,6 +59,7 @@ class Setting:
     keyed: bool = True
     unit: str = ""
     source: str = ""
+    read: Callable[[str, str], Any] | None = None  # a path setting's reader: (path, setting name), raises SpecError
 
     def __post_init__(self):
         if self.kind not in KINDS:
@@ -112,7 +113,11 @@ class Setting:
             hint = did_you_mean(value, self.choices) if isinstance(value, str) else ""
             raise SpecError(bad + hint)
         if self.kind == "path":
-            if isinstance(value, str) and (value == self.default or find_file(value) is not None):
+            if isinstance(value, str) and value == self.default:
+                return value
+            if isinstance(value, str) and find_file(value) is not None:
+                if self.read is not None:  # its contents are checked here, where the setting's name is known
+                    self.read(value, path)
                 return value
             raise SpecError(bad + (": there is no such file" if isinstance(value, str) else ""))
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
@@ -207,7 +212,8 @@ def Choice(name, default, choices: Sequence[str], doc, **kw) -> Setting:
 
 
 def FilePath(name, default, doc, **kw) -> Setting:
-    """A file the component reads when it is built (static: a new file is a new program)."""
+    """A file the component reads when it is built (static: a new file is a new program);
+    ``read(path, setting_name)``, if given, checks its contents when the setting is checked."""
     return Setting(name=name, default=default, kind="path", doc=doc, static=True, **kw)
 
 
