@@ -3,6 +3,8 @@ table and its camera; batch invariance and determinism of whole runs; bad input.
 
 from __future__ import annotations
 
+import json
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -389,6 +391,23 @@ def test_the_experiment_runs_end_to_end_from_the_command_line(tmp_path):
     assert sorted(runs["episode"].unique()) == [1, 2] and len(runs) == 3 * 2 * 2  # blocks, cells, runs
     for name in ("precision.png", "loss.png"):
         assert (out / name).stat().st_size > 10_000, name
+
+
+def test_a_run_computed_alone_is_the_run_computed_among_others(tmp_path):
+    """A third seed added to a folder is one run left to compute, a chunk of one: the runner
+    pads it to a batch of two (runner.MIN_BATCH), where XLA would compile a batch of one as the
+    unbatched code and round the run otherwise (test above), so the folder equals one made at
+    once, bit for bit."""
+    small = ["env.image_size=84x84", "env.colour=grey", "trial.episodes=20", "trial.block=10",
+             "trial.eval_every=10", "learner.hidden=16", "learner.epsilon=0.1"]
+    grown, whole = tmp_path / "grown", tmp_path / "whole"
+    for seeds in (2, 3):
+        cli_run_small("dqn_table_exploration", grown, small, seeds=seeds)
+    cli_run_small("dqn_table_exploration", whole, small, seeds=3)
+    assert [g["chunk_size"] for g in json.loads((grown / "meta.json").read_text())["groups"]] == [1]
+    a, b = (pd.read_parquet(d / "runs.parquet").sort_values(["replicate", "episode"]).reset_index(drop=True)
+            for d in (grown, whole))
+    pd.testing.assert_frame_equal(a, b, check_exact=True)
 
 
 def test_bad_settings_are_named_before_anything_compiles(tmp_path, capsys):

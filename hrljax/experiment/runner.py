@@ -51,6 +51,12 @@ TARGET_CHUNKS = 8  # aim for this many chunks (progress and resume granularity)
 # trial's sequential steps (a few thousand runs take as long as one: benchmarks/), so there
 # a sweep cut into 8 small chunks would take 8 times as long.
 MIN_RUNS_PER_DEVICE = {"cpu": 64, "accelerator": 4096}
+# The fewest runs one compiled call carries: under vmap, XLA compiles a batch of one as the
+# unbatched code (its size-1 axis folded away), whose arithmetic can round otherwise (the
+# DQN's first convolution, IT_bf's robot motion: README, batch invariance), so a chunk of
+# one run (the last of a folder, --chunk-size 1, --seeds 1) is padded to two and gives the
+# numbers the same run gives in any larger chunk.
+MIN_BATCH = 2
 DEVICE_MEMORY_FRACTION = 0.75
 HOST_MEMORY_FRACTION = 0.5
 
@@ -270,6 +276,12 @@ def round_up(n: int, k: int) -> int:
     return int(math.ceil(n / k) * k)
 
 
+def batch_of(size: int, n_dev: int) -> int:
+    """The runs one compiled call carries for chunks of ``size`` runs: at least
+    ``MIN_BATCH``, a multiple of the devices (the rest padding)."""
+    return round_up(max(size, MIN_BATCH), n_dev)
+
+
 def wanted_chunk(total: int, n_dev: int, chunk_size: int | None, platform: str = "cpu",
                  min_chunk_cpu: int | None = None, max_chunk: int | None = None) -> int:
     """Runs per call before the memory check: ``--chunk-size``, else about a
@@ -330,7 +342,8 @@ class Inputs:
 def plan_chunk(program: Program, inputs: Inputs, opts: RunOptions, log, min_chunk_cpu: int | None = None,
                size: int | None = None, max_chunk: int | None = None) -> tuple[int, int | None, float]:
     """Compile at the wanted chunk size (``size``: this one, that of a chunk in progress)
-    and shrink it until it fits the memory budget."""
+    and shrink it until it fits the memory budget; the program's batch is
+    ``batch_of(size)`` (``program.chunk``)."""
     n_dev = program.n_dev
     budget = memory_budget(opts.max_memory, program.mesh)
     fixed = opts.chunk_size is not None or size is not None
@@ -339,7 +352,7 @@ def plan_chunk(program: Program, inputs: Inputs, opts: RunOptions, log, min_chun
                             min_chunk_cpu, max_chunk)
     t0 = time.perf_counter()
     for _ in range(6):
-        compiled = program.compile(inputs.chunk(0, size))
+        compiled = program.compile(inputs.chunk(0, batch_of(size, n_dev)))
         per_device = compiled_bytes(compiled)  # memory_analysis is per device under SPMD
         if per_device is None or per_device <= budget or fixed or size <= n_dev:
             break
@@ -356,7 +369,7 @@ def plan_chunk(program: Program, inputs: Inputs, opts: RunOptions, log, min_chun
                 f"one chunk of {size} runs needs {mib(per_device)} per device, more than the "
                 f"{mib(budget)} budget; raise --max-memory or use a smaller experiment"
             )
-    program.compiled, program.chunk = compiled, size
+    program.compiled, program.chunk = compiled, batch_of(size, n_dev)
     return size, per_device, time.perf_counter() - t0
 
 
@@ -477,7 +490,7 @@ def run_group(grid: Grid, group: Group, todo: list[tuple[int, int]], pieces, mes
     for start, n in bounds:
         CTRL_C.check()  # one that a callback swallowed while compiling or writing
         t0 = time.perf_counter()
-        host = inputs.chunk(start, size, n)
+        host = inputs.chunk(start, program.chunk, n)
         if pieces is None:
             metrics = program(host)
             bar.advance(n)

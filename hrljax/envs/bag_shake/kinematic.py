@@ -177,9 +177,10 @@ def bag_shake_schema() -> Schema:
                    "Warp's kernels through XLA's FFI; needs the warp-lang package, pip install 'hrljax[warp]'; "
                    "one device; matches MuJoCo's C engine to float32 rounding where 'jax' differs by ~2 % in the "
                    "knot's slip, see the mjx module docstring)"),
-        Int("mjx_warp_bags", 4096, lo=1, hi=1 << 22, static=True, keyed=False, source="numerics",
+        Int("mjx_warp_bags", 4096, lo=2, hi=1 << 22, static=True, keyed=False, source="numerics",
             doc="with mjx_impl = 'warp': the most bags one compiled program steps at once (MuJoCo Warp keeps one "
-                "contact pool of n_objects x this for all of them); the engine cuts its chunks to it"),
+                "contact pool of n_objects x this for all of them); the engine cuts its chunks to it (a program "
+                "carries at least 2 runs, runner.MIN_BATCH)"),
         Choice("mjx_table_contact", "frictionless", ("frictionless", "friction"), static=True, keyed=False,
                source="numerics", doc="contact of the objects with the table (mjx backend): frictionless "
                "(condim 1; the scale reads only the vertical force) or with MuJoCo's default friction (condim 3)"),
