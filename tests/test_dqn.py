@@ -284,7 +284,9 @@ def test_a_run_cut_into_segments_is_the_whole_run():
 
 def test_the_policy_test_is_the_final_policy_on_fresh_probes():
     """``precision``/``optimal`` after the last episode are the final greedy policy on the
-    probes of that episode's evaluation key; between tests they hold the last value."""
+    probes of that episode's evaluation key; between tests they hold the last value, and
+    before the first test the untrained policy's (a walkthrough saw blocks before the first
+    test read a placeholder 0)."""
     from hrljax.core import keys
 
     env, learner, trial = small_trial(episodes=5, eval_every=2, block=1)
@@ -297,7 +299,11 @@ def test_the_policy_test_is_the_final_policy_on_fresh_probes():
     assert float(metrics["precision"][-1]) == pytest.approx(correct.mean())
     assert float(metrics["optimal"][-1]) == float(correct.all())
     p = np.asarray(metrics["precision"])
-    assert p[0] == 0.0 and p[2] == p[1]  # no test before episode 2; held between tests
+    assert p[2] == p[1]  # held between tests
+    obs, best = env.probes(keys.tagged(run_key, "policy test before learning"), params["env"])
+    untrained = learner.init(keys.stream(run_key, keys.INIT), env.spec, params["learner"])
+    acts = np.array([int(learner.greedy(untrained, o, jnp.ones(5, bool))) for o in obs])
+    assert p[0] == pytest.approx((acts == np.asarray(best)).mean())  # before the first test: the untrained policy's
 
 
 def hand_run(env, learner, run_key, params, episodes, act_after_update):

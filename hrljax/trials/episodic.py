@@ -17,7 +17,11 @@ policy is tested on fresh probes after every ``eval_every``-th episode and after
 ``precision`` is the share of probes on which it takes the best action (the table-balancing
 paper's Eq. 9), ``optimal`` is 1 when it takes it on every probe (that paper's
 "converged to the optimal policy", whose rate over runs is its OPCR). Between two tests
-both metrics keep the last test's value, so the last episode's value is the final policy's.
+both metrics keep the last test's value, so the last episode's value is the final policy's;
+the untrained policy is tested before the first episode (probes of
+``tagged(run_key, "policy test before learning")``), so an episode or block before the
+first scheduled test reads that, not a placeholder (read at a block's end, it matters only
+where ``block`` is not a multiple of ``eval_every``).
 The episode index is the same in every run of a batch, so the test is a real branch
 (``lax.cond``), not computed and discarded under ``vmap``.
 
@@ -198,9 +202,11 @@ class EpisodicTrial(Trial):
             return fsum(correct) / correct.shape[0], jnp.min(correct)
 
         def init(run_key, params):
-            """A run before its first episode: (learner state, last policy test)."""
+            """A run before its first episode: (learner state, last policy test: the untrained policy's)."""
             lstate = learner.init(keys.stream(run_key, keys.INIT), env.spec, learner_params(params))
-            return lstate, (jnp.float32(0.0), jnp.float32(0.0))
+            if env.probes is None:
+                return lstate, (jnp.float32(0.0), jnp.float32(0.0))  # no metric reads it
+            return lstate, test_policy(keys.tagged(run_key, "policy test before learning"), lstate, params["env"])
 
         def segment(run_key, params, carry, start, length):
             """Episodes ``start .. start + length - 1`` of a run: (carry, metrics per stored row)."""
