@@ -214,6 +214,21 @@ def test_probes_are_labelled_by_their_level():
     assert obs.shape == (15, 84, 84, 1) and list(np.asarray(best)) == [lv for lv in range(5) for _ in range(3)]
 
 
+def test_settings_whose_tilts_cross_the_level_bounds_are_told():
+    """With env.big_deg = 8 the human's 'upup' tilts (6-8 deg) read as 'up': the probes' best
+    action is then a_up, which leaves the table 2.5-4.5 deg off; ``show`` and ``run`` say so
+    for such a cell, and for no cell of the defaults."""
+    env = TableBalance({**GREY, "probes_per_state": 20})
+    defaults = {f"env.{s.name}": s.default for s in env.schema}
+    assert TableBalance.cell_notes(defaults) == []
+    notes = TableBalance.cell_notes({**defaults, "env.big_deg": 8.0})
+    assert len(notes) == 1 and "'upup' tilts (6 to 8 deg" in notes[0]
+    ep = {**env.schema.leaves(), "big_deg": np.float32(8.0)}
+    _, best = env.probes(jax.random.key(0), ep)
+    assert set(np.asarray(best)[80:].tolist()) == {3}  # every upup probe labelled a_up
+    assert len(TableBalance.cell_notes({**defaults, "env.tilt_jitter_deg": 3.0})) == 3
+
+
 def small_trial(episodes=6, eval_every=3, block=2):
     env, learner = TableBalance({**GREY, "max_steps": 2, "probes_per_state": 2}), DQN(SMALL_NET)
     trial = EpisodicTrial({"episodes": episodes, "eval_every": eval_every, "block": block})

@@ -31,8 +31,11 @@ Readings (the paper leaves these open; each is a setting):
   always balances the table (a residual of at most 1 deg), so the optimal policy of
   Sec. 4.2, "the appropriate robot action in each state", is the action of the same
   name: ``a_up`` in ``up`` and so on. A larger jitter is a sloppier human, for whom one
-  move does not always level the table; the tests (``probes``) still count the matching
-  action as the best one, the paper's definition.
+  move does not always level the table; the tests (``probes``) count the action named for
+  the level the tilt reads as (``level_of``) as the best one, the paper's definition. Where
+  a level's tilts cross the bounds (``balanced_deg``, ``big_deg``) some of them read as a
+  neighbouring level, whose action is then the tests' best though it does not level the
+  table: ``hrljax show`` and ``run`` say so for such cells (``TableBalance.cell_notes``).
 * The heights of ``a_up``/``a_upup`` are taken from the same angles (3.5 and 7 deg); the
   paper's measured corrections, 2.34 and 6.81 deg (Table 3), are of the same size.
 * Geometry: the paper's table, "31 cm wide, 23 cm long" (Sec. 4), held across its
@@ -142,6 +145,21 @@ class TableBalance(Env):
         MetricSpec("balanced", "last", "the table was balanced when the episode ended", "", +1),
         MetricSpec("tilt_deg", "last", "|tilt| of the table when the episode ended", "deg", -1),
     )
+
+    @classmethod
+    def cell_notes(cls, settings):
+        """The levels whose tilts (typical angle +- jitter) cross the level's bounds
+        (``level_of``): some of their tilts read as another level, and the tests count that
+        level's action as the best one, which need not level the table."""
+        get = lambda n: float(settings[f"env.{n}"])  # noqa: E731
+        j, bal, big = get("tilt_jitter_deg"), get("balanced_deg"), get("big_deg")
+        up, upup = get("up_deg"), get("upup_deg")
+        inside = {"keep": (0.0, j, j <= bal), "up": (up - j, up + j, bal < up - j and up + j < big),
+                  "upup": (upup - j, upup + j, upup - j >= big)}
+        return [f"env: the human's '{level}' tilts ({max(lo, 0.0):g} to {hi:g} deg, env.tilt_jitter_deg = {j:g}) "
+                f"cross the level's bounds (env.balanced_deg = {bal:g}, env.big_deg = {big:g}): some read as "
+                "another level, and the tests count that level's action as the best one, which need not level "
+                "the table" for level, (lo, hi, ok) in inside.items() if not ok]
 
     @property
     def shape(self) -> tuple[int, int, int]:
