@@ -169,13 +169,16 @@ def show_reporting(spec, grid) -> None:
 
     t = spec.table
     row = registry.lookup("trial", grid.cells[0].settings["trial.name"]).row if grid.cells else "episode"
+    block = int(grid.cells[0].settings.get("trial.block", 1) or 1) if grid.cells else 1
+    unit, rest = (row, "") if block == 1 else ("block", f" of {block} {row}s")  # a row of runs.parquet (Context.row_label)
+    stored, last = f"{unit}{rest}", f"the last {t.last} {unit}{'s' if t.last != 1 else ''}{rest}"
     thresholds = {th.name for th in t.thresholds}
 
     def read(stat, window) -> str:  # a threshold's episodes are of the whole run: no window
-        over = f"all {row}s" if window == "all" else f"the last {t.last}"
+        over = f"all {row}s" if window == "all" else last
         return stat if stat in thresholds else f"{stat} over {over}"
 
-    print(f"\ntables: {', '.join(t.metrics) if t.metrics else 'every metric'}, over all {row}s and the last {t.last}"
+    print(f"\ntables: {', '.join(t.metrics) if t.metrics else 'every metric'}, over all {row}s and {last}"
           + "".join(f"; threshold {th.name}: {th.metric} {th.op.replace('_', ' ')} {th.value:g}" for th in t.thresholds)
           + "".join(f"; ratio {r.name}" for r in t.ratios))
     if spec.claims:
@@ -194,7 +197,7 @@ def show_reporting(spec, grid) -> None:
         for f in spec.figures:
             run = (f"the median run by {read(f.metric, f.window)}" if f.replicate == "median"
                    else f"replicate {f.replicate}")
-            what = {"episodes": f"{f.metric} per {row}",
+            what = {"episodes": f"{f.metric} per {stored}",
                     "heatmap": f"{read(f.metric, f.window)}, x {f.x}, y {f.y}" + (f", facet {f.facet}" if f.facet else ""),
                     "policy": f"the greedy policy of {run} after learning, {f.steps} actions",
                     "trajectory": f"the course of {run} while it learns, its first {f.steps} steps"}.get(f.kind, f.kind)

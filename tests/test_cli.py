@@ -462,16 +462,21 @@ def test_set_condition_runs_only_the_named_conditions_and_their_runs_are_reused(
             "b condition = \"no input\": 0 cells (none here: left out)") in shown
     assert "no input (median): 111 (eval80, condition" in shown
     assert "fig3b.png: eval_reward per episode; trial.eval_policy = \"shared\": 1 cell" in shown
-    assert "tables: eval_reward, reward, advice_given, over all episodes and the last 10; threshold eval80" in shown
+    assert "tables: eval_reward, reward, advice_given, over all episodes and the last 10 episodes; threshold eval80" in shown
     assert main(["show", "q_lambda_bag_shake", "--set", "condition=x"]) == 2
     assert "this experiment has no [[condition]] entries" in capsys.readouterr().err
     assert main(["show", "cq_lambda_vs_q_lambda"]) == 0
     shown = capsys.readouterr().out
-    assert "CQ(lambda) vs Q(lambda), last 10 episodes: duration_s over the last 10, reward over the last 10; a" in shown
+    assert ("CQ(lambda) vs Q(lambda), last 10 episodes: duration_s over the last 10 episodes, reward over the last "
+            "10 episodes; a") in shown
     assert "10.4 (duration_s over all episodes, learner = \"q_lambda\": 2 cells)" in shown
     assert main(["show", "itbf_wall_following"]) == 0  # a figure of one run says which (it said 'trajectory of ;')
     assert "trajectory.png: the course of replicate 0 while it learns, its first 12000 steps; all cells" in \
         capsys.readouterr().out
+    assert main(["show", "dqn_table_exploration"]) == 0  # rows of blocks: the window is blocks (it said 'the last 1')
+    shown = capsys.readouterr().out
+    assert "over all episodes and the last 1 block of 100 episodes" in shown
+    assert "precision.png: precision per block of 100 episodes; all cells" in shown
 
 
 def test_a_selection_naming_a_value_no_run_takes_is_refused_before_running(tmp_path, capsys):
