@@ -249,8 +249,9 @@ def test_ratios_are_sums_over_each_runs_window_in_both_columns(tmp_path):
 def test_a_share_of_runs_gets_the_exact_binomial_interval():
     """OPCR-like values (each run 0 or 1): Clopper-Pearson from the beta quantiles, not a
     bootstrap, whose interval for six failed runs was [0, 0] and called the paper's 20 %
-    'outside'; values that are not all 0 or 1 keep the bootstrap."""
-    for k, n in ((0, 6), (14, 20), (20, 20), (1, 4)):
+    'outside'; one run gets its interval too ([0, 0.975] for a failure: it printed none);
+    values that are not all 0 or 1 keep the bootstrap."""
+    for k, n in ((0, 6), (14, 20), (20, 20), (1, 4), (0, 1), (1, 1)):
         x = np.r_[np.ones(k), np.zeros(n - k)]
         ci = stats.mean_ci(x, share=True)
         lo = 0.0 if k == 0 else sps.beta.ppf(0.025, k, n - k + 1)
@@ -260,6 +261,7 @@ def test_a_share_of_runs_gets_the_exact_binomial_interval():
     assert stats.mean_ci(np.zeros(6), share=True).hi > 0.2  # 0 of 6 cannot exclude a true 20 %
     assert stats.mean_ci([0.0, 0.5, 1.0, 1.0], share=True).method == "bootstrap"
     assert stats.mean_ci(np.zeros(6)).method == "exact"  # a count that was 0 in every run is not a share
+    assert stats.mean_ci([0.0]).method == "-"  # nor is one run's count
     assert stats.mean_ci([0.0, 1.0, 0.0, 0.0]).method == "bootstrap"
 
 

@@ -53,12 +53,12 @@ def mean_ci(values, level: float = LEVEL, seed: int = 0, share: bool = False) ->
     if n == 0:
         return MeanCI(np.nan, np.nan, np.nan, 0, "-")
     m = float(x.mean())
-    if n == 1:
-        return MeanCI(m, np.nan, np.nan, 1, "-")
     if share and np.all((x == 0.0) | (x == 1.0)):  # each run 0 or 1: the mean is a share of runs (an OPCR)
-        k = int(x.sum())
+        k = int(x.sum())  # one run too: a run that failed says the share is below 0.975, no more
         ci = stats.binomtest(k, n).proportion_ci(confidence_level=level, method="exact")
         return MeanCI(m, float(ci.low), float(ci.high), n, "binomial")
+    if n == 1:
+        return MeanCI(m, np.nan, np.nan, 1, "-")
     if np.all(x == x[0]):
         return MeanCI(m, m, m, n, "exact")
     if n > BOOTSTRAP_MAX_N:
