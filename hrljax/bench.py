@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hrljax.core.errors import SpecError
 from hrljax.experiment.grid import resolve
 from hrljax.experiment.results import environment_record
 from hrljax.experiment.runner import bench_program
@@ -67,9 +68,14 @@ def run_bench(experiment: str, runs: list[int], numpy_runs: int = 2, episodes: i
               overrides: list[str] = (), out: Path | None = None) -> list[dict]:
     overrides = list(overrides) + ([f"trial.episodes={episodes}"] if episodes is not None else [])
     spec = load_spec(experiment, overrides=overrides, replicates=1)
+    try:
+        grid = resolve(spec)
+    except SpecError as e:
+        if episodes is not None and "trial.episodes" in str(e):
+            raise SpecError(f"--episodes {episodes} sets trial.episodes: {e}") from None
+        raise
     env_rec = environment_record()
     base = numpy_baseline(spec, numpy_runs) if numpy_runs > 0 else None
-    grid = resolve(spec)
     group = grid.groups[0]
     comps = group.build()
     # the action slots of one run: an episodic trial's episodes times the env's horizon (the

@@ -911,6 +911,10 @@ def test_bench_times_one_program_and_says_which(tmp_path, capsys):
     assert json.loads(blocked.read_text())["agent_steps"] == recs[0]["agent_steps"]
     assert main(["bench", "q_lambda_bag_shake", "--runs", "2,x"]) == 2
     assert "--runs '2,x': expected comma-separated numbers" in capsys.readouterr().err
+    assert main(["bench", "q_lambda_bag_shake", "--runs", "2", "--episodes", "3", "--set", "trial.block=2"]) == 2
+    err = capsys.readouterr().err  # the flag the user typed, and the other way out
+    assert "--episodes 3 sets trial.episodes: trial.episodes = 3 is not a multiple of trial.block = 2" in err
+    assert "or trial.block a divisor of it (--set trial.block=N)" in err and "Traceback" not in err
 
 
 def test_a_setting_of_the_other_backend_is_said_to_change_nothing(capsys):

@@ -90,7 +90,8 @@ class EpisodicTrial(Trial):
         episodes, block = static.get("episodes", 50), static.get("block", 1)
         if episodes % block:
             raise SpecError(f"trial.episodes = {episodes} is not a multiple of trial.block = {block}; "
-                            f"it must be (e.g. {max(block, episodes - episodes % block)})")
+                            f"it must be (e.g. {max(block, episodes - episodes % block)}), or trial.block a "
+                            f"divisor of it (--set trial.block=N)")
         return static
 
     def metric_specs(self, env, learner):
