@@ -74,11 +74,19 @@ def test_itbf_notebook(tmp_path):
 
 @pytest.mark.slow
 def test_dqn_table_notebook(tmp_path):
-    small = ["env.image_size=84x84", "env.colour=grey", "trial.episodes=20", "trial.block=10", "trial.eval_every=10",
+    """On a folder gridded over the camera's colour, not epsilon (Table 1's): the cells are
+    told apart by the folder's own axes (it labelled both 'epsilon 0.1' and pooled them)."""
+    small = ["env.image_size=84x84", "trial.episodes=20", "trial.block=10", "trial.eval_every=10",
              "learner.hidden=16"]
-    tiny_run("dqn_table_exploration", tmp_path / "dqn", *small)
+    tiny_run("dqn_table_images", tmp_path / "dqn", *small)
     nb = execute("dqn_table.ipynb", {"HRLJAX_DQN_RESULTS": str(tmp_path / "dqn")})
     assert images(nb) >= 3  # the images, the curves, the 'one test' scatter
+    text = "".join(o.get("text", "") + str(o.get("data", {}).get("text/plain", ""))
+                   for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
+    assert "images 84x84 grey, 84x84 rgb" in text
+    for cell in (7, 9):  # the OPCR table and the 'one test' summary: a row per colour
+        table = "".join(str(o.get("data", {}).get("text/plain", "")) for o in nb.cells[cell].outputs)
+        assert "env.colour=rgb" in table and "env.colour=grey" in table, table
 
 
 @pytest.mark.slow
