@@ -184,6 +184,9 @@ REWARDS = [0, 0, 25, 0, 30, 0, 0, 21, 40, 35, 0, 30, 20, 45, 50, 0, 0, 10, 60, 7
     {"window": 2, "forced_autonomous": 0, "adaptive": True, "adapt_epsilon": 0.6},
     {"window": 3, "forced_autonomous": 2, "backup": True},
     {"window": 4, "forced_autonomous": 3, "backup": True, "backup_cooldown": 2, "adaptive": True},
+    # a negative R-bar before the window fills: the episodes before the first are failures
+    # (the buffer's zeros counted as successes and no one was asked)
+    {"window": 4, "forced_autonomous": 1, "success_reward": -5.0},
 ])
 def test_switching_matches_numpy(settings):
     rows = drive(settings, REWARDS)

@@ -250,9 +250,13 @@ def apply_commands(q, advice, hp):
     return jnp.where(touched, q + delta, q), delta
 
 
-def moving_success(rewards, hp):
-    """L_ave of Eq. 4 over the first ``window`` entries of ``rewards`` (most recent first)."""
-    in_window = jnp.arange(rewards.shape[0]) < hp["window"]
+def moving_success(rewards, hp, seen):
+    """L_ave of Eq. 4 over the first ``window`` entries of ``rewards`` (most recent first), of
+    which the ``seen`` episodes run so far are rewards: the rest, episodes before the first,
+    count as failures (Fig. 3: "Initialize L_ave = 0"), whatever R-bar (a negative one made
+    the buffer's zeros successes)."""
+    slots = jnp.arange(rewards.shape[0])
+    in_window = (slots < hp["window"]) & (slots < seen)
     wins = in_window & (rewards > hp["success_reward"])  # S_i of Eq. 5
     return jnp.sum(wins.astype(jnp.float32)) / jnp.asarray(hp["window"], jnp.float32)
 
@@ -344,7 +348,7 @@ class CQLambda(QLambda):
 
     def wants_advice(self, cs: CQLambdaState, index, hp):
         """Eq. 6 with footnote 4's forced episodes, Fig. 10's phases and the back-up's cool-down."""
-        below = moving_success(cs.rewards, hp) < cs.threshold
+        below = moving_success(cs.rewards, hp, index) < cs.threshold
         phase_ok = ~_flag(hp["adaptive"]) | (cs.phase == SA_PHASE)
         return (index >= hp["forced_autonomous"]) & below & phase_ok & (cs.cooldown == 0)
 
@@ -352,7 +356,7 @@ class CQLambda(QLambda):
         semi = self.wants_advice(cs, ctx.index, hp)
         context = ling.AdviceContext(
             episode=jnp.asarray(ctx.index, jnp.int32),
-            l_ave=moving_success(cs.rewards, hp),
+            l_ave=moving_success(cs.rewards, hp, ctx.index),
             threshold=cs.threshold,
             last_reward=cs.rewards[0],
         )
@@ -389,7 +393,7 @@ class CQLambda(QLambda):
 
     def end_episode(self, key, cs: CQLambdaState, ctx, episode_metrics, hp):
         reward = jnp.asarray(episode_metrics["reward"], jnp.float32)
-        l_used = moving_success(cs.rewards, hp)
+        l_used = moving_success(cs.rewards, hp, ctx.index)
         n = hp["window"]
         in_window = jnp.arange(cs.rewards.shape[0]) < n
         baseline = fsum(jnp.where(in_window, cs.rewards, 0.0)) / jnp.asarray(n, jnp.float32)
@@ -402,7 +406,7 @@ class CQLambda(QLambda):
 
         # Eq. 4 for the next decision
         rewards = _push(cs.rewards, reward)
-        l_next = moving_success(rewards, hp)
+        l_next = moving_success(rewards, hp, ctx.index + 1)
         lave_hist = _push(cs.lave_hist, l_next)
 
         # Fig. 10: phase transitions at the end of the episode
