@@ -281,7 +281,8 @@ class CQLambda(QLambda):
         MetricSpec("advised", "episode", "the episode was semi-autonomous (the advisor was asked)", "", 0, indicator=True),
         MetricSpec("answered", "episode", "the advice changed at least one command from keep", "", 0, indicator=True),
         MetricSpec("l_ave", "episode", "L_ave of Eq. 4 that the mode decision used", "", +1),
-        MetricSpec("lambda_threshold", "episode", "Lambda that the mode decision used (Eq. 6, Fig. 10)", "", 0),
+        MetricSpec("lambda_threshold", "episode", "Lambda that the mode decision used (Eq. 6, Fig. 10; adaptive: "
+                   "performance_threshold until the first semi-autonomous phase sets it, which no decision reads)", "", 0),
         MetricSpec("backup", "episode", "the back-up procedure reverted this episode's advice", "", 0, indicator=True),
         MetricSpec("adapt_phase", "episode", "Fig. 10 phase: 0 init, 1 semi-autonomous, 2 autonomous, 3 stop", "", 0),
     )
