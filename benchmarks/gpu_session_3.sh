@@ -101,6 +101,7 @@ case "$phase" in
       --set learner.alpha=0.005 --set 'learner.gamma=[0.1,0.9]' --set 'learner.epsilon=[0.0,0.1]' \
       --set env.image_size=84x84 --out gpu_results/dqn_table_grid_gamma_slice ;;
 15) run 585 python3 -m hrljax.cli run itbf_human_kinds --quiet --out gpu_results/itbf_human_kinds ;;
+16) run 300 python3 -m hrljax.cli run cq_lambda_advisor_sweep --quiet --out gpu_results/cq_lambda_advisor_sweep ;;  # 12 without IT_bf
 6) run 130 python3 benchmarks/bench_mjx.py --runs 1,1000,2000,10000,32000 --repeats 1 --out "$OUT/bench_mjx.json"
    cp "$OUT/bench_mjx.json" /tmp/var/default.json
    variant cmdbuf "$cmdbuf" --actions 20 --repeats 1  # as the benchmark measured the default
