@@ -36,7 +36,8 @@
 #            greedy and 10-greedy, 84 x 84 RGB, 20 runs a cell: one program of 80 runs; Fig. 10a's
 #            "higher OPCR at lower gamma"); saved every 5 000 episodes, a rerun continues a cut-off call
 #   phase 15: IT_bf's four kinds of human alone (itbf_human_kinds, 256 robots each; about 5 min on an
-#            H200), remade for the fair observer's errors of 2026-12-24 (README, IT_bf)
+#            H200, 9 on an H100), remade for the fair observer's errors of 2026-12-24 (README, IT_bf)
+#   phase 16: phase 12's first half alone, the CQ(lambda) advisor sweep at 200 a cell (25 s on an H100)
 #   phase 12: the CQ(lambda) advisor sweep at its GPU replicates (576 cells x 200 runs, kinematic; README,
 #            CQ(lambda)), then IT_bf wall following at 1000 robots in the time left (phase 7's first half)
 # 2026-12-14 on one H100, with the MJX numerics of that morning (two Newton iterations,
