@@ -237,7 +237,8 @@ def cmd_run(args) -> int:
             f"{stop.done} of {stop.total} runs are saved in {stop.out}"
             + (", and the runs in progress at their last checkpoint" if stop.partial else ""))
         tables = f" ('hrljax table {stop.out}' writes the tables of those)" if isinstance(stop, Interrupted) and stop.done else ""
-        again = ("rerun the same command without --fresh (which would delete them) to compute only the rest"
+        again = ("rerun the same command to start it" if not isinstance(stop, Interrupted) else
+                 "rerun the same command without --fresh (which would delete them) to compute only the rest"
                  if args.fresh else "rerun the same command to compute only the rest")
         if isinstance(stop, Interrupted) and stop.done == stop.total:  # stopped while writing the tables
             held, again, tables = (f"all {stop.total} runs are saved in {stop.out}, its tables and figures are "

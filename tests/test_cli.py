@@ -88,6 +88,16 @@ def test_bad_input_exits_2_with_a_message(extra, expected, capsys, tmp_path):
     assert not (tmp_path / "r").exists()  # refused before the folder is made
 
 
+def test_a_bad_replicates_in_the_file_is_refused_under_seeds_too(tmp_path, capsys):
+    """--seeds replaces experiment.replicates, but a file whose value is no count is still
+    someone's experiment to run without it: refused as show and run without --seeds refuse it."""
+    f = tmp_path / "f.toml"
+    f.write_text(TINY.replace("replicates = 2", 'replicates = "many"'))
+    assert main(["run", str(f), "--quiet", "--seeds", "2", "--out", str(tmp_path / "r")]) == 2
+    assert "experiment.replicates = 'many' must be a whole number >= 1" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
+
+
 def test_out_that_is_a_file_is_refused(tmp_path, capsys):
     f = tmp_path / "notes.txt"
     f.write_text("mine")
@@ -168,7 +178,8 @@ def test_ctrl_c_says_how_many_runs_are_saved(tmp_path, monkeypatch, capsys):
     assert f"interrupted: all 2 runs are saved in {tmp_path / 'o'}" in err and "nothing was run" not in err
     monkeypatch.setattr(runner, "run_experiment", stop)  # and one before anything is saved
     assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "none")]) == 130
-    assert "interrupted: nothing was run yet" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "interrupted: nothing was run yet; rerun the same command to start it" in err and "the rest" not in err
 
 
 def test_the_recorded_command_can_be_pasted_back():

@@ -354,6 +354,9 @@ def load_spec(name_or_path: str | Path | dict, overrides: list[str] | tuple | di
                             f"allowed: {', '.join(EXPERIMENT_KEYS)}")
     default_name = Path(source).stem if source != "<python>" else "experiment"
     name = _str(exp.get("name", default_name), "experiment.name")
+    for key, lo, hi in (("replicates", 1, None), ("replicates_cpu", 1, None), ("seed", 0, 2**31 - 1)):
+        if key in exp:  # checked also where --seeds or --seed replaces it: the file stays someone's to run
+            _int(exp[key], f"experiment.{key}", lo=lo, hi=hi)
     # experiment.replicates given with --set is meant on every backend
     if (replicates is None and "experiment.replicates" not in set_paths and "replicates_cpu" in exp
             and _default_backend() == "cpu"):
