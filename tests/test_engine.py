@@ -573,27 +573,34 @@ def test_python_callers_get_named_errors_and_order_free_statistics(tmp_path):
 
 def test_paper_rows_say_what_our_number_is_taken_over(tmp_path):
     """A claim's words name the paper's window ("over 50 episodes"); the row says ours: all 6
-    episodes of these runs, the last 3 (table.last), or the last 2 when re-read with --last 2."""
+    episodes of these runs, the last 3 (table.last), or the last 2 when re-read with --last 2.
+    A comparison's label names the file's episodes too: its metric column says the runs'."""
     from hrljax.experiment.reduce import write_summary
 
     claims = [{"claim": "mean time", "metric": "duration_s", "window": "all", "value": 10.4},
               {"claim": "final time", "metric": "duration_s", "window": "last", "value": 5.9},
               {"claim": "first reward", "metric": "first_reward", "value": 5}]
     out = tmp_path / "r"
-    raw = tiny(experiment__replicates=2)
+    raw = tiny(experiment__replicates=2, env__max_actions=[20, 30])
     raw["paper"] = claims
+    raw["compare"] = [{"label": "20 vs 30, all 6 episodes", "a": {"env.max_actions": 20},
+                       "b": {"env.max_actions": 30}, "metrics": ["duration_s"], "window": "last"}]
     run_experiment(load_spec(raw), RunOptions(out=out, progress=False))
     over = pd.read_csv(out / "paper_vs_ours.csv")["ours_over"].tolist()
-    assert over == ["all 6 episodes", "last 3 of 6 episodes", "within 6 episodes"]
+    assert over == [w for w in ("all 6 episodes", "last 3 of 6 episodes", "within 6 episodes") for _ in "ab"]  # both cells
     text = (out / "summary.md").read_text()
     assert "| ours over |" in text and "not the experiment file's length" not in text and "is more than" not in text
+    assert pd.read_csv(out / "significance.csv")["over"].tolist() == ["last 3 of 6 episodes"]
+    assert "| 20 vs 30, all 6 episodes | duration_s (last 3 of 6 episodes) |" in text
     assert "| last 2 of 6 episodes |" in write_summary(out, last=2, write=False)
     short = tmp_path / "short"  # runs cut with --set: the verdicts beside the paper are said to say little,
     run_experiment(load_spec(raw, overrides=["trial.episodes=2"]), RunOptions(out=short, progress=False))
     text = (short / "summary.md").read_text()  # and the 'last 3' window, longer than the runs, is said to be all of them
     assert "**These runs are not the experiment file's length** (`trial.episodes=2`)" in text
     assert "`table.last = 3` is more than the 2 episodes each run has: the 'last 2' columns are over all" in text
-    assert pd.read_csv(short / "paper_vs_ours.csv")["ours_over"].tolist()[1] == "last 2 of 2 episodes"
+    assert pd.read_csv(short / "paper_vs_ours.csv")["ours_over"].tolist()[2] == "last 2 of 2 episodes"
+    assert "| 20 vs 30, all 6 episodes | duration_s (last 2 of 2 episodes) |" in text
+    assert "a comparison's label gives the file's episodes; the metric column gives the rows" in text
 
 
 def test_a_sweep_given_more_values_reuses_the_folders_runs(tmp_path):

@@ -399,22 +399,23 @@ def claim_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
             inside = None if np.isnan(lo) or np.isnan(hi) else bool(lo <= claim.value <= hi)
             rows.append({"claim": claim.claim, "cell": cell["index"], "where": _describe(cell["label"]),
                          "stat": claim.stat, "window": "" if is_threshold else claim.window, "paper": claim.value,
-                         "ours": ours, "lo": lo, "hi": hi, "ours_is": what, "ours_over": _window_text(ctx, sub, claim),
+                         "ours": ours, "lo": lo, "hi": hi, "ours_is": what, "ours_over": _window_text(ctx, sub, claim.stat, claim.window),
                          "runs": len(sub), "paper_inside_interval": inside, "source": claim.source})
     return pd.DataFrame(rows)
 
 
-def _window_text(ctx: Context, sub: pd.DataFrame, claim: Claim) -> str:
-    """The rows our value is taken over ("last 10 of 50 episodes"), which the claim's own
-    words may not match when a run is shorter (``--set trial.episodes``, ``table --last``)."""
+def _window_text(ctx: Context, sub: pd.DataFrame, stat: str, window: str) -> str:
+    """The rows our value of ``stat`` is taken over ("last 10 of 50 episodes"), which a
+    claim's or comparison's own words may not match when a run is shorter (``--set
+    trial.episodes``, ``table --last``)."""
     if not len(sub) or "n_episodes" not in sub:
         return "-"
     n = int(sub["n_episodes"].max())
     settings = {c["index"]: c["settings"] for c in ctx.cells}.get(int(sub["cell"].iloc[0]))
     rows = ctx.row_label(n, settings)
-    if stat_column(ctx, claim.stat, claim.window) == claim.stat:  # episodes to a threshold
+    if stat_column(ctx, stat, window) == stat:  # episodes to a threshold
         return f"within {rows}"
-    if claim.window == "last":
+    if window == "last":
         return f"last {min(ctx.table.last, n)} of {rows}"
     return f"all {rows}"
 
@@ -500,6 +501,7 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                 rows.append({
                     "label": comp.label, "a": name_a, "b": name_b, "within": within,
                     "stat": stat, "window": comp.window if col != stat else "",
+                    "over": _window_text(ctx, cmp_prs[cmp_prs["cell"].isin(list(ia) + list(ib))], stat, comp.window),
                     "mean_a": ts.mean_a, "mean_b": ts.mean_b, "n_a": ts.n_a, "n_b": ts.n_b,
                     "improvement_pct": improvement, "welch_t": ts.welch_t, "welch_p": ts.welch_p,
                     "mwu_u": ts.mwu_u, "mwu_p": ts.mwu_p, "p_a_better": p_a_better,
@@ -724,6 +726,7 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                        f"({r[f'{t.name}:reached'] * 100:.0f} %)")
         rows.append(row)
     parts.append(_md_table(header, rows))
+    resized = [o for o in rec.get("overrides", []) if o.split("=", 1)[0].strip() in ctx.length_settings()]
     if len(claims):
         parts += ["", "## The paper's numbers beside ours", ""]
         rows = []
@@ -742,7 +745,6 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                   "which cover a little less than 95 % in cells of few runs (about 90 % at 10; with fewer than "
                   "5 runs they are little more than the runs' range), except for a share of runs (a 0-or-1 "
                   "metric over one row), whose exact binomial interval covers at least 95 %."]
-        resized = [o for o in rec.get("overrides", []) if o.split("=", 1)[0].strip() in ctx.length_settings()]
         if resized:
             parts += ["", f"**These runs are not the experiment file's length** ({', '.join(f'`{o}`' for o in resized)}): "
                       "the paper's numbers are of its own runs, so beside ours they compare runs of other "
@@ -751,7 +753,11 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
         parts += ["", "## Significance", ""]
         rows = []
         for _, c in compares.iterrows():
-            stat = f"{c['stat']}" + (f" ({c['window']})" if c["window"] else "")
+            # the rows the means are over, from the runs: a label's "all 50 episodes" is the
+            # experiment file's length, which --set trial.episodes changes
+            over = c.get("over")
+            stat = f"{c['stat']}" + (f" ({over})" if not _missing(over) and over != "-"
+                                     else f" ({c['window']})" if c["window"] else "")
             paper_ab = "-" if np.isnan(c["paper_a"]) and np.isnan(c["paper_b"]) else \
                 f"{fmt(c['paper_a'])} vs {fmt(c['paper_b'])}"
             name = c["label"] or f"{c['a']} vs {c['b']}"
@@ -801,6 +807,10 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
                   "have one value on both sides (both always succeed, say), or whose paired runs are equal one "
                   "for one, tests nothing ('nothing to test') and is "
                   "left out of that family."]
+        if resized:
+            parts += ["", f"**These runs are not the experiment file's length** ({', '.join(f'`{o}`' for o in resized)}): "
+                      "a comparison's label gives the file's episodes; the metric column gives the rows these "
+                      "means are over."]
     if ctx.unmatched:
         parts += ["", "## Left out", "",
                   "These select no cell of this grid (a value mistyped in the experiment file, or the grid "
