@@ -265,6 +265,18 @@ def test_a_share_of_runs_gets_the_exact_binomial_interval():
     assert stats.mean_ci([0.0, 1.0, 0.0, 0.0]).method == "bootstrap"
 
 
+def test_fractions_all_at_one_end_get_the_binomial_bound():
+    """Each run's share of laps completed, every run at 1.0: [1, 1] said every lap of every
+    run must complete; the mean of values in [0, 1] is bounded as n successes in n are
+    (P(X = 1) <= E[X]): its lower end is 0.025 ** (1 / n), Clopper-Pearson's for n of n."""
+    ci = stats.mean_ci(np.ones(8), fraction=True)
+    assert ci.method == "binomial" and ci.hi == 1.0
+    assert ci.lo == pytest.approx(0.025 ** (1 / 8), rel=1e-9)
+    assert stats.mean_ci(np.zeros(8), fraction=True).hi == pytest.approx(1 - 0.025 ** (1 / 8), rel=1e-9)
+    assert stats.mean_ci([1.0, 0.5, 1.0], fraction=True).method == "bootstrap"  # not all at one end
+    assert stats.mean_ci([0.0, 1.0, 1.0], fraction=True).method == "bootstrap"  # nor is a mix of ends
+
+
 def test_only_an_indicator_over_one_row_is_a_share_of_runs(tmp_path):
     """From a user walkthrough: MINT's beta (a schedule, 1.0 in every run's last episodes),
     a count that was 0 everywhere and a 10-episode mean of 0/1 values got the binomial
@@ -292,6 +304,9 @@ def test_only_an_indicator_over_one_row_is_a_share_of_runs(tmp_path):
     assert one["count:all:lo"] == one["count:all:hi"] == 0.0
     two = table(2)  # the same 0/1 values as means of two episodes: a bootstrap, not a share of runs
     assert two["success:last:mean"] == 0.5 and two["success:last:lo"] == 0.0
+    # every run succeeded in its last two episodes: a fraction at 1 in 4 of 4 runs, bounded as 4 of 4
+    runs.loc[runs["episode"] > 1, "success"] = 1
+    assert table(2)["success:last:lo"] == pytest.approx(0.025 ** (1 / 4), rel=1e-9)
 
 
 def test_lifelong_rows_say_which_laps_are_unseen():
@@ -419,8 +434,9 @@ def test_a_row_gives_the_direction_the_ranks_read_and_marks_it_against_the_means
     assert u["p_a_better"] == pytest.approx(chance(a_r, b_r))  # no better direction: that a is larger
     rows = {line.split(" | ")[1]: line for line in markdown(ctx, pd.DataFrame(), pd.DataFrame(), table).splitlines()
             if line.startswith("| x vs y |")}
-    assert f"| {chance(b_t, censored):.3f} (against the means) |" in rows["t"]
-    assert f"| {chance(a_r, b_r):.3f} |" in rows["r (all)"] and f"| {chance(a_r, b_r):.3f} (a > b) |" in rows["u (all)"]
+    assert f"| {chance(b_t, censored):.3f} (against the means) |" in rows["t (within 300 episodes)"]
+    assert f"| {chance(a_r, b_r):.3f} |" in rows["r (all 300 episodes)"]
+    assert f"| {chance(a_r, b_r):.3f} (a > b) |" in rows["u (all 300 episodes)"]
 
 
 def test_unseen_laps_are_shaded_for_every_cell_of_a_laps_grid():

@@ -334,6 +334,13 @@ def per_run_stats(ctx: Context, runs: pd.DataFrame) -> pd.DataFrame:
     return df.merge(labels, on="cell", how="left") if len(labels.columns) > 1 else df
 
 
+def _ci_kind(ctx: Context, col: str, sub: pd.DataFrame) -> dict[str, bool]:
+    """:func:`stats.mean_ci`'s ``share`` and ``fraction`` for per-run column ``col``: an
+    indicator metric read over one row is a share of runs, over several a fraction per run."""
+    share = _is_share(ctx, col, sub)
+    return {"share": share, "fraction": not share and bool(ctx.metric_info.get(col.rpartition(":")[0], {}).get("indicator"))}
+
+
 def _is_share(ctx: Context, col: str, sub: pd.DataFrame) -> bool:
     """Whether per-run column ``col`` ("metric:window") is 0 or 1 by construction, so that its
     mean over runs is a share of runs (exact binomial interval): an indicator metric read over
@@ -369,7 +376,7 @@ def cell_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
             for window in ("all", "last"):
                 col = f"{name}:{window}"
                 if col in sub:
-                    ci = stats.mean_ci(sub[col], share=_is_share(ctx, col, sub))
+                    ci = stats.mean_ci(sub[col], **_ci_kind(ctx, col, sub))
                     row[f"{col}:mean"], row[f"{col}:lo"], row[f"{col}:hi"] = ci.mean, ci.lo, ci.hi
         for t in ctx.table.thresholds:
             if t.name in sub:
@@ -393,7 +400,7 @@ def claim_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                 mi = stats.median_iqr(sub[col])
                 ours, lo, hi, what = mi.median, mi.q25, mi.q75, "median [IQR]"
             else:
-                ci = stats.mean_ci(sub[col], share=_is_share(ctx, col, sub))
+                ci = stats.mean_ci(sub[col], **_ci_kind(ctx, col, sub))
                 ours, lo, hi, what = ci.mean, ci.lo, ci.hi, "mean [95% CI]"
             # an IQR may end at "never" (+inf): a paper value above its lower quartile is inside
             inside = None if np.isnan(lo) or np.isnan(hi) else bool(lo <= claim.value <= hi)
@@ -678,7 +685,7 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
     cells_line = f"{len(ctx.cells)} cell{'s' if len(ctx.cells) != 1 else ''} x {rec['replicates']} replicates"
     parts.append(f"{cells_line}, experiment seed {rec['seed']}. "
                  f"Means over runs with 95 % CIs (percentile bootstrap; exact binomial for a share of runs, a 0-or-1 "
-                 f"metric such as success or OPCR over one row; normal-theory for cells of more than {stats.BOOTSTRAP_MAX_N:,} runs); 'last {last}' is the mean over each run's "
+                 f"metric such as success or OPCR over one row, and the same bound for such a metric over several rows where every run is at 1, or every run at 0; normal-theory for cells of more than {stats.BOOTSTRAP_MAX_N:,} runs); 'last {last}' is the mean over each run's "
                  f"last {ctx.row_label(last)}; episodes-to-threshold columns are median [IQR] (share of runs reaching it).")
     if asked_last is not None and asked_last > last:
         parts += ["", f"The experiment's `table.last = {asked_last}` is more than the {ctx.row_label(last)} each run "

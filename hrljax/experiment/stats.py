@@ -8,7 +8,12 @@
   read over one row, so that each run's value is 0 or 1 by construction) the interval is the
   exact binomial (Clopper-Pearson) one: a bootstrap of six runs that all failed is [0, 0],
   which no share of runs can be known to be from six. Values that merely happen to be 0 or 1
-  (a count that was 0 in every run) keep the interval of their kind.
+  (a count that was 0 in every run) keep the interval of their kind. An indicator read over
+  several rows (``fraction``: each run's value is its share of rows, in [0, 1]) whose runs
+  all sit at 1 (or all at 0) gets the same exact interval as n successes in n: for X in
+  [0, 1], P(X = 1) <= E[X], so all n runs at 1 is at most as likely as n successes of a
+  share E[X], and the binomial bound holds for the mean (rather than [1, 1], as if every
+  row were known to succeed always).
 * :func:`median_iqr`: median and quartiles of "episodes to a threshold", where a run
   that never reaches it is +inf (so the median is "never" when half the runs or more never
   do) and NaN means "not measured" (left out).
@@ -44,16 +49,19 @@ class MeanCI:
     method: str  # "bootstrap" | "normal" | "binomial" (a share of runs) | "exact" (all values equal) | "-" (n < 2)
 
 
-def mean_ci(values, level: float = LEVEL, seed: int = 0, share: bool = False) -> MeanCI:
+def mean_ci(values, level: float = LEVEL, seed: int = 0, share: bool = False, fraction: bool = False) -> MeanCI:
     """The mean of the finite ``values`` (one per run) with its ``level`` interval, chosen as
-    the module docstring says; ``share``: the values are a 0/1 indicator per run."""
+    the module docstring says; ``share``: the values are a 0/1 indicator per run;
+    ``fraction``: each value is a run's share of rows of a 0/1 indicator, in [0, 1]."""
     x = np.asarray(values, np.float64)
     x = x[np.isfinite(x)]
     n = len(x)
     if n == 0:
         return MeanCI(np.nan, np.nan, np.nan, 0, "-")
     m = float(x.mean())
-    if share and np.all((x == 0.0) | (x == 1.0)):  # each run 0 or 1: the mean is a share of runs (an OPCR)
+    # each run 0 or 1: the mean is a share of runs (an OPCR); of fractions, every run at one
+    # end of [0, 1], whose mean the same interval bounds (the module docstring)
+    if (share and np.all((x == 0.0) | (x == 1.0))) or (fraction and (np.all(x == 0.0) or np.all(x == 1.0))):
         k = int(x.sum())  # one run too: a run that failed says the share is below 0.975, no more
         ci = stats.binomtest(k, n).proportion_ci(confidence_level=level, method="exact")
         return MeanCI(m, float(ci.low), float(ci.high), n, "binomial")
