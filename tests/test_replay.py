@@ -78,7 +78,7 @@ def test_the_paper_strategy_replayed_is_the_simulated_expert_run_for_run(tmp_pat
     (["1,0,1,2,3,4,5,x"], HEADER, "answer 1, swing_z = '5'"),
     (["1,0,1,2,3,4,0,x", "3,0,1,2,3,4,0,x"], HEADER, "request column must number the answers 1, 2, ..., 2"),
     ([], HEADER, "holds no answers"),
-    (["1,0,1,2,3,4,0,x,0"], HEADER, "line 2: more fields than the header's 8"),  # not read one column over
+    (["1,0,1,2,3,4,0,x,0"], HEADER, "line 2: a row has more fields than the header's 8"),  # not read one column over
     (["1,2,0,1,2,3,4,0,x"], "request,Centre_X," + HEADER[len("request,"):], "has the column(s) centre_x more than once"),
 ])
 def test_bad_traces_are_named(tmp_path, rows, header, message):

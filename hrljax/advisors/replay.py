@@ -63,8 +63,9 @@ def read_trace(path: str, where: str = "advisor.trace") -> np.ndarray:
     except pd.errors.ParserWarning:
         with open(found, newline="", encoding="utf-8") as f:
             rows = list(csv.reader(f))
-        line = next(i for i, r in enumerate(rows) if len(r) > len(rows[0])) + 1
-        raise SpecError(f"{where} = {path!r}, line {line}: more fields than the header's {len(rows[0])} "
+        line = next((i + 1 for i, r in enumerate(rows) if len(r) > len(rows[0])), None)
+        at = f", line {line}" if line is not None else ""  # csv and pandas may count a quoted field otherwise
+        raise SpecError(f"{where} = {path!r}{at}: a row has more fields than the header's {len(rows[0])} "
                         "(a comma at the end of the line?)") from None
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as e:
         raise SpecError(f"{where} = {path!r} is not a readable CSV file ({e})") from None
