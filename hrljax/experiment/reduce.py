@@ -685,7 +685,7 @@ def markdown(ctx: Context, cells: pd.DataFrame, claims: pd.DataFrame, compares: 
     cells_line = f"{len(ctx.cells)} cell{'s' if len(ctx.cells) != 1 else ''} x {rec['replicates']} replicates"
     parts.append(f"{cells_line}, experiment seed {rec['seed']}. "
                  f"Means over runs with 95 % CIs (percentile bootstrap; exact binomial for a share of runs, a 0-or-1 "
-                 f"metric such as success or OPCR over one row, and the same bound for such a metric over several rows where every run is at 1, or every run at 0; normal-theory for cells of more than {stats.BOOTSTRAP_MAX_N:,} runs); 'last {last}' is the mean over each run's "
+                 f"metric such as success or OPCR over one row, and its n-in-n bound where such a metric over several rows is 1 in every run, or 0 in every run; normal-theory for cells of more than {stats.BOOTSTRAP_MAX_N:,} runs); 'last {last}' is the mean over each run's "
                  f"last {ctx.row_label(last)}; episodes-to-threshold columns are median [IQR] (share of runs reaching it).")
     if asked_last is not None and asked_last > last:
         parts += ["", f"The experiment's `table.last = {asked_last}` is more than the {ctx.row_label(last)} each run "
