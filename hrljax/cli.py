@@ -26,7 +26,9 @@ from hrljax.core.errors import HrljaxError, SpecError
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="hrljax", description=__doc__.split("\n\n")[0],
+    first, examples, rest = __doc__.split("\n\n", 2)  # the module docstring: its examples are --help's
+    p = argparse.ArgumentParser(prog="hrljax", description=first.replace("``hrljax``: ", "").capitalize(),
+                                epilog=f"examples:\n{examples}\n\n{rest.strip()}",
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 

@@ -88,6 +88,16 @@ def test_bad_input_exits_2_with_a_message(extra, expected, capsys, tmp_path):
     assert not (tmp_path / "r").exists()  # refused before the folder is made
 
 
+def test_help_lists_the_commands_and_examples(capsys):
+    """``hrljax --help`` gives the module docstring's examples, which it had cut off."""
+    with pytest.raises(SystemExit) as stop:
+        main(["--help"])
+    out = capsys.readouterr().out
+    assert stop.value.code == 0 and "``" not in out
+    assert "examples:\n    hrljax list" in out and "hrljax table results/qlam --last 50" in out
+    assert "exits with status 2" in out
+
+
 def test_a_bad_replicates_in_the_file_is_refused_under_seeds_too(tmp_path, capsys):
     """--seeds replaces experiment.replicates, but a file whose value is no count is still
     someone's experiment to run without it: refused as show and run without --seeds refuse it."""
