@@ -813,6 +813,9 @@ def test_curves_title_keys_only_the_paper_marks_it_draws(tmp_path, monkeypatch):
     assert main(["run", str(claimed), "--quiet", "--out", str(tmp_path / "b")]) == 0
     assert "(dashed, or a diamond where the window is one episode: the paper's number over the episodes it refers to)" \
         in titles["curves.png"]
+    assert main(["run", str(claimed), "--quiet", "--out", str(tmp_path / "blocks"), "--set", "trial.block=2",
+                 "--set", "trial.episodes=4"]) == 0
+    assert "a diamond where the window is one block of 2 episodes:" in titles["curves.png"]  # it said 'one episode'
     alphas = "[" + ",".join(f"{0.01 * (i + 1):.2f}" for i in range(31)) + "]"  # too many cells for a legend
     assert main(["run", str(claimed), "--quiet", "--out", str(tmp_path / "c"), "--set", f"learner.alpha={alphas}"]) == 0
     from matplotlib.figure import Figure

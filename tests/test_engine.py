@@ -594,9 +594,11 @@ def test_paper_rows_say_what_our_number_is_taken_over(tmp_path):
     assert "| 20 vs 30, all 6 episodes | duration_s (last 3 of 6 episodes) |" in text
     assert "| last 2 of 6 episodes |" in write_summary(out, last=2, write=False)
     short = tmp_path / "short"  # runs cut with --set: the verdicts beside the paper are said to say little,
-    run_experiment(load_spec(raw, overrides=["trial.episodes=2"]), RunOptions(out=short, progress=False))
+    # the episodes' horizon too (env.max_actions): a paper's times were measured against its own
+    run_experiment(load_spec(raw, overrides=["trial.episodes=2", "env.max_actions=[20,30]", "learner.alpha=0.2"]),
+                   RunOptions(out=short, progress=False))
     text = (short / "summary.md").read_text()  # and the 'last 3' window, longer than the runs, is said to be all of them
-    assert "**These runs are not the experiment file's length** (`trial.episodes=2`)" in text
+    assert "**These runs are not the experiment file's length** (`trial.episodes=2`, `env.max_actions=[20,30]`)" in text
     assert "`table.last = 3` is more than the 2 episodes each run has: the 'last 2' columns are over all" in text
     assert pd.read_csv(short / "paper_vs_ours.csv")["ours_over"].tolist()[2] == "last 2 of 2 episodes"
     assert "| 20 vs 30, all 6 episodes | duration_s (last 2 of 2 episodes) |" in text

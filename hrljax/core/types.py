@@ -152,6 +152,9 @@ class Env(Component, abc.ABC):
     # False where the simulated human's view (TeacherView.unsure) is never unsure (the kitchen's
     # human knows the recipe), so an advisor's setting for unsure moments changes nothing
     teacher_can_be_unsure: ClassVar[bool] = True
+    # its settings that set how long an episode may be (a horizon: a paper's times and rewards
+    # were measured against its own), as Trial.length_settings those of a run
+    length_settings: ClassVar[tuple[str, ...]] = ()
 
     @property
     @abc.abstractmethod

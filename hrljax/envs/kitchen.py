@@ -191,6 +191,7 @@ class Kitchen(Env):
     """The MINT-RL kitchen (see module docstring)."""
 
     name = "kitchen"
+    length_settings = ("max_steps",)
     schema = kitchen_schema()
     summary = "add the recipe's ingredients to a bowl (MINT-RL Sec. 4.1): 648 states, 7 actions"
     metrics = (MetricSpec("success", "last", "the bowl holds exactly the recipe", "", +1, indicator=True),)

@@ -93,6 +93,7 @@ class Sorting(Env):
     """The MINT-RL sorting task (see module docstring)."""
 
     name = "sorting"
+    length_settings = ("max_steps",)
     schema = sorting_schema()
     summary = "sort an object into a box by its hidden weight (MINT-RL Sec. 4.2): 12 states, 6 actions"
     metrics = (MetricSpec("success", "last", "the object was dropped into the right box", "", +1, indicator=True),)

@@ -453,7 +453,7 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
         bottom = (0.1 + 0.17 * size / 8 * rows) / fig.get_figheight()  # the legend's rows (inches) below the axes
     rec, changed = ctx.record, settings_line(ctx, fig, 10, lines=2)
     row_name = ctx.trial_row() + "s"
-    keys = ([f"dashed, or a diamond where the window is one {ctx.trial_row()}: the paper's number over the "
+    keys = ([f"dashed, or a diamond where the window is one {ctx.row_label()}: the paper's number over the "
              f"{row_name} it refers to"] if any_means else [])
     keys += [f"dotted: its {row_name} to a threshold"] if any_thresholds else []
     if len(handles) > MAX_CELLS_IN_LEGEND:

@@ -139,9 +139,11 @@ class Context:
         return trial.row if trial is not None else "episode"
 
     def length_settings(self) -> set[str]:
-        """The settings that set how long a run is (``Trial.length_settings``: ``trial.episodes``)."""
-        trial = self._trial_class()
-        return {f"trial.{s}" for s in trial.length_settings} if trial is not None else set()
+        """The settings that set how long a run or an episode is (``Trial.length_settings``:
+        ``trial.episodes``; ``Env.length_settings``: ``env.max_actions``)."""
+        trial, env = self._trial_class(), self._component_class("env")
+        return ({f"trial.{s}" for s in trial.length_settings} if trial is not None else set()) | (
+            {f"env.{s}" for s in env.length_settings} if env is not None else set())
 
     def row_spans(self) -> list[tuple[float, float, str]]:
         """The stretches of rows figures shade (``Trial.row_spans``): every cell's, each named
@@ -161,12 +163,15 @@ class Context:
         return out
 
     def _trial_class(self):
+        return self._component_class("trial")
+
+    def _component_class(self, kind: str):
         from hrljax.core import registry
 
-        name = self.record.get("components", {}).get("trial", {}).get("name")
+        name = self.record.get("components", {}).get(kind, {}).get("name")
         try:
-            return registry.lookup("trial", name) if name else None
-        except SpecError:  # a folder from a version with a trial this one lacks
+            return registry.lookup(kind, name) if name else None
+        except SpecError:  # a folder from a version with a component this one lacks
             return None
 
     def table_metrics(self) -> list[str]:

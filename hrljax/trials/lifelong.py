@@ -105,7 +105,7 @@ class Carry(NamedTuple):
 class LifelongTrial(Trial):
     name = "lifelong"
     row = "lap"
-    length_settings = ("laps", "unseen_laps")
+    length_settings = ("laps", "unseen_laps", "lap_budget")
     uses_advisor = True
     traces = True
     schema = Schema((

@@ -265,6 +265,7 @@ class KinematicBagShake(Env):
 
     kind = "env"
     name = "bag_shake"
+    length_settings = ("max_actions",)
     schema = bag_shake_schema()
     summary = "knotted bag shaken by a fixed-arm robot (19 gripper states)"
     metrics = (

@@ -139,6 +139,7 @@ class TableBalance(Env):
     """Table balancing with a human (module docstring)."""
 
     name = "table_balance"
+    length_settings = ("max_steps",)
     schema = table_balance_schema()
     summary = "a NAO levels a table a human tilts, from its camera's images (table-balancing paper)"
     metrics = (
