@@ -870,6 +870,11 @@ def test_a_paper_number_of_episodes_to_a_threshold_is_drawn(tmp_path, monkeypatc
     lines, texts = drawn["rew.png"]
     assert (3, 3) in lines and "paper: 3 to first_reward" in texts
     assert "paper: 3 to first_reward" not in drawn["dur.png"][1]  # another metric's figure: not there
+    # runs shortened past the paper's episode: named at the axis's end, not silently left out
+    assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "short"), "--set", "trial.episodes=2"]) == 0
+    lines, texts = drawn["rew.png"]
+    assert (3, 3) not in lines and "paper, past these 2 episodes: 3 to first_reward \u2192" in texts
+    assert "paper: 3 to first_reward" not in texts and not any("past these" in t for t in drawn["dur.png"][1])
 
 
 def test_paper_labels_are_restacked_after_the_layout_shrinks_the_axes():

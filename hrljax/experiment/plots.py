@@ -209,15 +209,20 @@ def draw_threshold_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: in
     dotted vertical line at that episode in the colour of each cell it is about, its level as
     a faint horizontal line (``level=False`` where the axes show another metric), and
     "paper: N to NAME" beside it; several cells' colours alternate along the line, as in
-    :func:`draw_claims`. Returns whether it drew any."""
+    :func:`draw_claims`. A paper's episode past the axis's end (runs shortened with --set)
+    is named at the right edge instead of left out. Returns whether it drew any line."""
     drawn = False
     thresholds = {t.name: t for t in ctx.table.thresholds if t.metric == metric}
+    past = []
     for claim in ctx.claims:
         t = thresholds.get(claim.stat)
-        if t is None or not 1 <= claim.value <= n_ep:
+        if t is None or claim.value < 1:
             continue
         targets = [c for c in ctx.select(claim.where, "paper") if shown is None or c["index"] in shown]
         if not targets:
+            continue
+        if claim.value > n_ep:
+            past.append(f"{claim.value:g} to {t.name}")
             continue
         cols, dot = claim_colours(targets, colour), 1.5
         for i, col in enumerate(cols):
@@ -227,7 +232,19 @@ def draw_threshold_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: in
             ax.axhline(t.value, color="grey", ls=":", lw=0.8)
         ax.annotate(f"paper: {claim.value:g} to {t.name}", (claim.value, 1.0), xycoords=("data", "axes fraction"),
                     xytext=(3, -3), textcoords="offset points", fontsize=7, ha="left", va="top", rotation=90)
+    if past:
+        # at the axes' right end on the x axis's label's line, or under it where the two would
+        # overprint (a narrow panel of curves.png): over no data and no title, whatever the layout
+        text = f"paper, past these {n_ep} {ctx.row_unit()}s: " + "; ".join(dict.fromkeys(past)) + " \u2192"
+        width = ax.get_position().width * ax.figure.get_figwidth() * 72 * 0.9  # points, less what a layout takes
+        beside = width / 2 - 0.3 * ax.xaxis.label.get_size() * len(ax.get_xlabel()) > 0.42 * 7 * len(text) + 6
+        ax.annotate(text, (1.0, 0.5 if beside else 0.0), xycoords=("axes fraction", ax.xaxis.label),
+                    xytext=(0, 0 if beside else -1), textcoords="offset points", fontsize=7, ha="right",
+                    va="center" if beside else "top", gid=PAST_END)
     return drawn
+
+
+PAST_END = "paper-past-end"  # the gid of the note of paper episodes beyond the axis
 
 
 PAPER_LABEL = "paper-label"  # the gid of the labels stack_labels writes
@@ -309,13 +326,13 @@ def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
         ax2.set_ylabel(f"share of runs with {fig_spec.shade} (bars)", fontsize=8)
     fixed = dict(fig_spec.where or {})  # the selection: in the title, not in every label
     draw_bands(ax, bands, cells, colour, omit=fixed, marker=marker)
+    ax.set_xlabel(fig_spec.xlabel or ctx.row_label())  # before the paper's marks, as in learning_curves
     draw_claims(ax, ctx, fig_spec.metric, colour, n_ep, cells)
     band = "+-1 s.d. over runs" if fig_spec.band == "sd" else "95 % band of the mean"
     smooth = f", exponentially smoothed ({fig_spec.smoothing:g})" if fig_spec.smoothing is not None else ""
     chosen = "; " + selection_text(fixed) if fixed else ""
     ax.set_title((fig_spec.title or fig_spec.metric) + f"\nmean and {band} (within the runs' range){smooth}, "
                  f"{runs_per_cell(ctx, runs, cells)}{chosen}" + settings_line(ctx, fig, 9, lines=2), fontsize=9)
-    ax.set_xlabel(fig_spec.xlabel or ctx.row_label())
     mark_row_spans(ax, ctx)
     ax.set_ylabel(fig_spec.ylabel or fig_spec.metric)
     ax.grid(alpha=0.3)
@@ -433,11 +450,11 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
     any_means = any_thresholds = False  # which paper marks the title's key needs
     for ax, m in zip(axes.flat, metrics):
         draw_bands(ax, episode_bands(runs, m), cells, colour, marker=marker)
+        ax.set_xlabel(ctx.row_label())  # before the paper's marks: a note past the axis's end goes beside it
         means, thresholds = draw_claims(ax, ctx, m, colour, int(runs["episode"].max()), cells)
         any_means, any_thresholds = any_means or means, any_thresholds or thresholds
         unit = ctx.metric_info.get(m, {}).get("unit")
         ax.set_title(m + (f" ({unit})" if unit else ""), fontsize=10)
-        ax.set_xlabel(ctx.row_label())
         mark_row_spans(ax, ctx)
         ax.grid(alpha=0.3)
     for ax in list(axes.flat)[len(metrics):]:
