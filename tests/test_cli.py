@@ -877,6 +877,28 @@ def test_a_paper_number_of_episodes_to_a_threshold_is_drawn(tmp_path, monkeypatc
     assert "paper: 3 to first_reward" not in texts and not any("past these" in t for t in drawn["dur.png"][1])
 
 
+def test_paper_labels_of_cells_sharing_a_colour_name_their_marker_setting():
+    """DQN Table 1 coloured by image size and marked by colour: the paper's six diamonds at the
+    last block were told apart by colour alone (both 128x170 blue) and their labels' boxes hid
+    half of each diamond. A label now names the setting that tells its cell from the others of
+    its colour, is written in that colour, and ends left of the largest diamond."""
+    from matplotlib.figure import Figure
+
+    from hrljax.experiment.plots import PAPER_LABEL, _same_colour_tag, place_labels, stack_labels
+
+    cells = [{"index": i, "label": {"env.image_size": s, "env.colour": c}}
+             for i, (s, c) in enumerate([("128x170", "rgb"), ("128x170", "grey"), ("84x84", "rgb")])]
+    colour = {0: "C0", 1: "C0", 2: "C1"}
+    assert _same_colour_tag([cells[1]], cells, colour) == "; env.colour=grey"
+    assert _same_colour_tag([cells[2]], cells, colour) == ""  # its colour is its own
+    assert _same_colour_tag(cells[:2], cells, colour) == ""  # about both: the colour says it
+    ax = Figure().subplots()
+    stack_labels(ax, [(0.9, "paper 0.9 (last; env.colour=rgb)", "C0"), (0.72, "paper 0.72 (last)")], 3, dx=-6.0)
+    place_labels(ax)  # placed again after a layout: the offset left of the markers stays
+    marks = [t for t in ax.texts if t.get_gid() == PAPER_LABEL]
+    assert [t.xyann[0] for t in marks] == [-6.0, -6.0] and [t.get_color() for t in marks] == ["C0", "black"]
+
+
 def test_paper_labels_are_restacked_after_the_layout_shrinks_the_axes():
     """Labels are spaced in points from the axes' height when drawn; a layout that then
     shrinks the axes (tight_layout, a legend below) pushed them into each other until

@@ -171,12 +171,16 @@ def draw_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: int, cells=N
     window of one episode, e.g. ``table.last = 1``, as a marker on it), in the colour of
     the cell a number refers to. A number about several of the shown cells takes their
     colours in turn along one dashed line (concentric markers), so that every cell it is
-    about shows in it; drawn over each other, only the last cell's colour would show.
-    Returns whether it drew a window mean, and whether an episode to a threshold."""
+    about shows in it; drawn over each other, only the last cell's colour would show. A
+    number about one cell whose colour others drawn share (a grid coloured by one axis and
+    marked by another) names in its label what tells that cell from them. Returns whether
+    it drew a window mean, and whether an episode to a threshold."""
+    drawn = cells if cells is not None else ctx.cells
     shown = None if cells is None else {c["index"] for c in cells}
     dash = 5.0
     labels = []
     rings: dict[float, int] = {}  # markers already at a value: another claim's ring goes outside them
+    widest = 0.0  # the largest marker's size (points): the labels keep clear of it
     for claim in ctx.claims:
         if claim.stat != metric:
             continue
@@ -188,13 +192,27 @@ def draw_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: int, cells=N
             if x0 < n_ep:
                 ax.hlines(claim.value, x0, n_ep, colors=col, lw=1.2, linestyles=[(i * dash, (dash, dash * max(1, k - 1)))])
             else:
-                ax.plot([n_ep], [claim.value], marker="D", ms=6 + 3 * (inside + k - 1 - i), mfc="none", mec=col, mew=1.5)
+                ms = 6 + 3 * (inside + k - 1 - i)
+                ax.plot([n_ep], [claim.value], marker="D", ms=ms, mfc="none", mec=col, mew=1.5)
+                widest = max(widest, ms)
         if x0 >= n_ep:
             rings[claim.value] = inside + k
         if targets:
-            labels.append((claim.value, f"paper {claim.value:g} ({claim.window})"))
-    stack_labels(ax, labels, n_ep)
+            labels.append((claim.value, f"paper {claim.value:g} ({claim.window}{_same_colour_tag(targets, drawn, colour)})",
+                           cols[0] if len(cols) == 1 else "black"))  # in its cell's colour: which mark it is
+    stack_labels(ax, labels, n_ep, dx=-(widest / 2 + 1.5) if widest else 0.0)
     return bool(labels), draw_threshold_claims(ax, ctx, metric, colour, n_ep, shown)
+
+
+def _same_colour_tag(targets, drawn, colour: dict[int, str]) -> str:
+    """"; env.colour=grey" for a paper label about one cell that shares its colour with other
+    drawn cells: the settings on which it differs from them (its marker's), else ''."""
+    if len(targets) != 1:
+        return ""
+    one = targets[0]
+    same = [c for c in drawn if c["index"] != one["index"] and colour.get(c["index"]) == colour.get(one["index"])]
+    differ = [k for k, v in one["label"].items() if v is not None and any(c["label"].get(k) != v for c in same)]
+    return "".join(f"; {setting_text(k, one['label'][k])}" for k in differ)
 
 
 def claim_colours(targets, colour: dict[int, str]) -> list[str]:
@@ -250,12 +268,14 @@ PAST_END = "paper-past-end"  # the gid of the note of paper episodes beyond the 
 PAPER_LABEL = "paper-label"  # the gid of the labels stack_labels writes
 
 
-def stack_labels(ax, labels: list[tuple[float, str]], x: float, size: float = 7.0) -> None:
-    """Each ``(value, text)`` written just above its line at ``x``, highest first, pushed
-    down under the one above wherever the two would overprint (:func:`place_labels`; call
+def stack_labels(ax, labels: list[tuple], x: float, size: float = 7.0, dx: float = 0.0) -> None:
+    """Each ``(value, text)`` or ``(value, text, colour)`` written just above its line at ``x``
+    (ending ``dx`` points right of it: left of a marker there), highest first, pushed down
+    under the one above wherever the two would overprint (:func:`place_labels`; call
     :func:`fit_labels` again once the figure's layout is final)."""
-    for value, text in labels:
-        ax.annotate(text, (x, value), xytext=(0, 0), textcoords="offset points", fontsize=size, ha="right",
+    for value, text, *col in labels:
+        ax.annotate(text, (x, value), xytext=(dx, 0), textcoords="offset points", fontsize=size, ha="right",
+                    color=col[0] if col else "black",
                     va="bottom", gid=PAPER_LABEL,  # on a light ground: it often sits over the curves
                     bbox={"boxstyle": "square,pad=0.05", "facecolor": "white", "alpha": 0.75, "linewidth": 0})
     place_labels(ax)
@@ -275,7 +295,7 @@ def place_labels(ax) -> None:
         value = t.xy[1]
         y = min(value * points_per_unit + 1.0, top - 1.3 * t.get_fontsize())
         top = y
-        t.xyann = (0, y - value * points_per_unit)
+        t.xyann = (t.xyann[0], y - value * points_per_unit)
 
 
 def fit_labels(fig) -> None:
