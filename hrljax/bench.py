@@ -100,8 +100,12 @@ def run_bench(experiment: str, runs: list[int], numpy_runs: int = 2, episodes: i
               "(the program steps them, masked)")
     else:
         print(f"slots/s: '-' (trial {comps['trial'].name} has no fixed horizon of action slots)")
+    n_dev = env_rec["device_count"]
+    if any(n % n_dev for n in runs):
+        print(f"runs that are no multiple of the {n_dev} devices are padded to one (the padding's steps are "
+              "not counted, its time is): 'computed' gives the runs the program stepped")
     header = f"{'runs':>9} {'compile s':>10} {'run s':>9} {'agent-steps/s':>15} {'slots/s':>14} {'x NumPy':>9}"
-    print(header)
+    print(header + (f" {'computed':>9}" if n_dev > 1 else ""))
     records = []
     for n in runs:
         res = bench_program(spec, n, repeats=2 if n <= 100_000 else 1)
@@ -110,8 +114,8 @@ def run_bench(experiment: str, runs: list[int], numpy_runs: int = 2, episodes: i
         ratio = rate / base["agent_steps_per_s"] if base else float("nan")
         shown = f"{ratio:>9.1f}" if base else f"{'-':>9}"
         slots_shown = f"{slots:>14,.0f}" if slots_per_run else f"{'-':>14}"
-        print(f"{n:>9} {res['compile_s']:>10.1f} {res['run_s']:>9.3f} {rate:>15,.0f} {slots_shown} {shown}",
-              flush=True)
+        print(f"{n:>9} {res['compile_s']:>10.1f} {res['run_s']:>9.3f} {rate:>15,.0f} {slots_shown} {shown}"
+              + (f" {res['batch']:>9}" if n_dev > 1 else ""), flush=True)
         rec = {"experiment": spec.name, "overrides": overrides, "program": grid.program_label(group), **res,
                "agent_steps_per_s": rate, "slots_per_s": slots, "numpy": base, "speedup_vs_numpy": ratio,
                "env": env_rec}

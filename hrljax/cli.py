@@ -280,6 +280,8 @@ def cmd_bench(args) -> int:
             raise SpecError(f"--runs {args.runs!r}: expected comma-separated numbers, e.g. 1,1000") from None
     if any(r < 1 for r in runs):
         raise SpecError(f"--runs {args.runs!r}: every count must be >= 1")
+    if args.numpy_runs < 0:
+        raise SpecError(f"--numpy-runs {args.numpy_runs}: must be 0 (no NumPy baseline) or more")
     run_bench(args.experiment, runs, numpy_runs=args.numpy_runs, episodes=args.episodes,
               overrides=args.set, out=args.out)
     return 0

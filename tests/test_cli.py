@@ -453,7 +453,8 @@ def test_set_condition_runs_only_the_named_conditions_and_their_runs_are_reused(
     assert pd.read_csv(out / "summary.csv")["condition"].tolist() == ["no input", "rejection only"]  # the file's order
     again = pd.read_parquet(out / "runs.parquet")
     again = again[again["cell_id"].isin(first["cell_id"])].sort_values(["replicate", "episode"], ignore_index=True)
-    pd.testing.assert_frame_equal(again[first.columns], first.sort_values(["replicate", "episode"], ignore_index=True))
+    pd.testing.assert_frame_equal(again[first.columns], first.sort_values(["replicate", "episode"], ignore_index=True),
+                                  check_exact=True)
     # the folder's spec.json now names one condition, its runs hold two: the note counts the runs on disk
     args = ["run", "mint_kitchen_advice", "--seeds", "2", "--set", "trial.episodes=3", "--set", "trial.eval_policy=shared",
             "--out", str(out), "--set"]
@@ -950,7 +951,8 @@ def test_bench_times_one_program_and_says_which(tmp_path, capsys):
     assert "timed: program 1 (env=bag_shake, learner=q_lambda, trial=episodic, env.n_objects=3)" in text
     assert "the grid's other 1 program(s) are not timed" in text
     recs = [json.loads(line) for line in out.read_text().splitlines()]
-    assert [r["runs"] for r in recs] == [2, 4]
+    assert [r["runs"] for r in recs] == [2, 4] and [r["batch"] for r in recs] == [2, 4]  # one device: no padding
+    assert "computed" not in text and "padded" not in text
     assert all(r["agent_steps"] > 0 and r["agent_steps_per_s"] > 0 and r["speedup_vs_numpy"] > 0 for r in recs)
     assert recs[0]["program"].endswith("env.n_objects=3")
     # the same runs stored as one row of two episodes (trial.block, a setting that is no part of
@@ -966,6 +968,24 @@ def test_bench_times_one_program_and_says_which(tmp_path, capsys):
     err = capsys.readouterr().err  # the flag the user typed, and the other way out
     assert "--episodes 3 sets trial.episodes: trial.episodes = 3 is not a multiple of trial.block = 2" in err
     assert "or trial.block a divisor of it (--set trial.block=N)" in err and "Traceback" not in err
+    assert main(["bench", "q_lambda_bag_shake", "--runs", "2", "--numpy-runs", "-1"]) == 2  # it said "(--numpy-runs 0)"
+    assert "--numpy-runs -1: must be 0 (no NumPy baseline) or more" in capsys.readouterr().err
+
+
+def test_progress_of_runs_in_segments_ends_at_the_whole_count():
+    """A chunk of 4 runs saved every tenth of its episodes advanced the bar by 0.4 ten times:
+    3.9999999999999996 of 4, shown as '3/4' (a walkthrough saw '11/12' at the end)."""
+    import io
+
+    from rich.console import Console
+
+    from hrljax.experiment.progress import Progress
+
+    with Progress(console=Console(file=io.StringIO(), width=120)).bar(4) as bar:
+        for _ in range(10):
+            bar.advance(4 * 10 / 100)  # n * length / episodes, as run_segments advances it
+        assert sum([4 * 10 / 100] * 10) != 4  # the float sum the bar was given
+        assert bar.p.tasks[0].completed == 4
 
 
 def test_a_setting_of_the_other_backend_is_said_to_change_nothing(capsys):

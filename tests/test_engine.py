@@ -41,7 +41,7 @@ def test_batch_invariance_over_replicates_and_chunks(tmp_path):
 def test_deterministic_rerun(tmp_path):
     a = run(tmp_path, "a", tiny())
     b = run(tmp_path, "b", tiny())
-    pd.testing.assert_frame_equal(a, b)
+    pd.testing.assert_frame_equal(a, b, check_exact=True)
 
 
 def test_cell_identity_not_position(tmp_path):
@@ -196,7 +196,7 @@ def test_more_replicates_reuse_finished_runs(tmp_path):
     r2 = run_experiment(load_spec(tiny(experiment__replicates=8)), RunOptions(out=out, progress=False))
     assert r2.skipped_runs == 4
     full = run(tmp_path, "full", tiny(experiment__replicates=8))
-    pd.testing.assert_frame_equal(read_runs(out)[METRICS], full[METRICS])
+    pd.testing.assert_frame_equal(read_runs(out)[METRICS], full[METRICS], check_exact=True)
 
 
 def test_a_folder_read_for_fewer_replicates_shows_only_those(tmp_path):
@@ -216,7 +216,7 @@ def test_a_folder_read_for_fewer_replicates_shows_only_those(tmp_path):
     assert sorted(cut["replicate"].unique()) == [0, 1, 2, 3]
     four = run(tmp_path, "four", tiny(experiment__replicates=4))
     cut = cut.sort_values(["cell_id", "replicate", "episode"]).reset_index(drop=True)
-    pd.testing.assert_frame_equal(cut[METRICS], four[METRICS])
+    pd.testing.assert_frame_equal(cut[METRICS], four[METRICS], check_exact=True)
     assert pd.read_csv(out / "summary.csv")["runs"].tolist() == pd.read_csv(tmp_path / "four" / "summary.csv")["runs"].tolist()
 
 
@@ -294,7 +294,7 @@ def test_an_experiment_can_lower_the_cpu_floor(tmp_path):
     r = run_experiment(load_spec(tiny(experiment__min_chunk_cpu=3)), RunOptions(out=tmp_path / "a", progress=False))
     assert [(t.chunk_size, t.chunks) for t in r.timings] == [(3, 3)]
     run_experiment(load_spec(tiny()), RunOptions(out=tmp_path / "b", progress=False))
-    pd.testing.assert_frame_equal(read_runs(tmp_path / "a"), read_runs(tmp_path / "b"))
+    pd.testing.assert_frame_equal(read_runs(tmp_path / "a"), read_runs(tmp_path / "b"), check_exact=True)
     with pytest.raises(SpecError, match="experiment.min_chunk_cpu"):
         load_spec(tiny(experiment__min_chunk_cpu=0))
 
@@ -371,7 +371,7 @@ def test_an_interrupted_chunk_continues_from_its_last_checkpoint(tmp_path, monke
     assert "chunks of 4 runs, the size of the saved chunk this run continues, not --chunk-size 2" in log.getvalue()
     assert [(t.chunk_size, t.chunks) for t in result.timings] == [(4, 2)]  # the saved chunk, then 2 new runs
     assert not (out / "partial").exists() and not (tmp_path / "ref" / "partial").exists()
-    pd.testing.assert_frame_equal(ref, read_runs(out))
+    pd.testing.assert_frame_equal(ref, read_runs(out), check_exact=True)
 
 
 def test_resuming_a_folder_made_by_other_code_says_so(tmp_path):
@@ -564,7 +564,7 @@ def test_python_callers_get_named_errors_and_order_free_statistics(tmp_path):
     assert "**Incomplete: 12 of 16 runs are saved**" in write_summary(out, write=False)
     again = run_experiment(as_dict, RunOptions(out=out, progress=False, chunk_size=4))
     assert (again.skipped_runs, sum(t.runs for t in again.timings)) == (12, 4)
-    pd.testing.assert_frame_equal(Context.load(out).runs(), runs)  # the same runs, computed again
+    pd.testing.assert_frame_equal(Context.load(out).runs(), runs, check_exact=True)  # the same runs, computed again
     damaged = sorted((out / "runs.parquet").glob("part-*.parquet"))[1]
     damaged.write_bytes(damaged.read_bytes()[:100])
     with pytest.raises(ResultsError, match=rf"{damaged.name} cannot be read .*delete it and rerun"):
@@ -619,10 +619,10 @@ def test_a_sweep_given_more_values_reuses_the_folders_runs(tmp_path):
     assert result.skipped_runs == 4 and len(result.timings) == 1 and result.timings[0].runs == 2
     wide = Context.load(out).runs()
     again = wide[wide["learner.alpha"] < 0.15].sort_values(["cell_id", "replicate", "episode"]).reset_index(drop=True)
-    pd.testing.assert_frame_equal(again[METRICS], first[METRICS])
+    pd.testing.assert_frame_equal(again[METRICS], first[METRICS], check_exact=True)
     alone = run(tmp_path, "alone", tiny(learner__alpha=0.2, experiment__replicates=2))
     new = wide[wide["learner.alpha"] == 0.2].reset_index(drop=True)
-    pd.testing.assert_frame_equal(new[METRICS], alone[METRICS])
+    pd.testing.assert_frame_equal(new[METRICS], alone[METRICS], check_exact=True)
     assert pd.read_csv(out / "summary.csv")["learner.alpha"].tolist() == [0.05, 0.1, 0.2]
     result = run_experiment(load_spec(tiny(learner__alpha=[0.1], experiment__replicates=2)),
                             RunOptions(out=out, progress=False))

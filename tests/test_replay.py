@@ -66,7 +66,7 @@ def test_the_paper_strategy_replayed_is_the_simulated_expert_run_for_run(tmp_pat
     df = read_runs(out)
     expert, replay = (df[df["advisor"] == name].drop(columns=["advisor", "cell", "cell_id"]).reset_index(drop=True)
                       for name in ("linguistic", "replay"))
-    pd.testing.assert_frame_equal(expert, replay)
+    pd.testing.assert_frame_equal(expert, replay, check_exact=True)
     assert expert["advised"].sum() > 0
     run_experiment(load_spec(tiny(learner__name="q_lambda")), RunOptions(out=tmp_path / "q", progress=False))
     assert not np.array_equal(read_runs(tmp_path / "q")["reward"], expert["reward"])

@@ -12,14 +12,19 @@ from rich.progress import Progress as RichProgress
 class _Bar:
     def __init__(self, rich_progress: RichProgress | None, task):
         self.p, self.task = rich_progress, task
+        self.done = 0.0  # runs, in fractions where a chunk saves its runs in progress
 
     def status(self, text: str) -> None:
         if self.p is not None:
             self.p.update(self.task, description=text)
 
-    def advance(self, n: int) -> None:
+    def advance(self, n: float) -> None:
+        """``n`` more runs done; a sum of fractions (segments of runs) within rounding of a
+        whole number is shown as it (three thirds of 4 runs read '11/12' of 12)."""
+        self.done += n
         if self.p is not None:
-            self.p.advance(self.task, n)
+            whole = round(self.done)
+            self.p.update(self.task, completed=whole if abs(self.done - whole) < 1e-6 else self.done)
 
 
 class Progress:

@@ -51,11 +51,12 @@ TARGET_CHUNKS = 8  # aim for this many chunks (progress and resume granularity)
 # trial's sequential steps (a few thousand runs take as long as one: benchmarks/), so there
 # a sweep cut into 8 small chunks would take 8 times as long.
 MIN_RUNS_PER_DEVICE = {"cpu": 64, "accelerator": 4096}
-# The fewest runs one compiled call carries: under vmap, XLA compiles a batch of one as the
-# unbatched code (its size-1 axis folded away), whose arithmetic can round otherwise (the
-# DQN's first convolution, IT_bf's robot motion: README, batch invariance), so a chunk of
-# one run (the last of a folder, --chunk-size 1, --seeds 1) is padded to two and gives the
-# numbers the same run gives in any larger chunk.
+# The fewest runs one compiled call carries on each device: under vmap, XLA compiles a batch
+# of one as the unbatched code (its size-1 axis folded away), whose arithmetic can round
+# otherwise (the DQN's first convolution, IT_bf's robot motion: README, batch invariance),
+# so a chunk of one run a device (the last of a folder, --chunk-size 1, --seeds 1, or 4 runs
+# over 4 devices) is padded to two a device and gives the numbers the same run gives in any
+# larger chunk.
 MIN_BATCH = 2
 DEVICE_MEMORY_FRACTION = 0.75
 HOST_MEMORY_FRACTION = 0.5
@@ -238,7 +239,9 @@ class Program:
         if self.segment_length is not None:
             carry = jax.eval_shape(self.init_fn, *args)
             args = (*args, self.abstract(carry), jax.ShapeDtypeStruct((), jnp.int32))
-        return self.fn.lower(*args).compile()
+        lowered = self.fn.lower(*args)
+        CTRL_C.check()  # a Ctrl-C while tracing that a callback swallowed: before XLA compiles
+        return lowered.compile()
 
     def to_device(self, host_inputs):
         def put(x):
@@ -277,9 +280,9 @@ def round_up(n: int, k: int) -> int:
 
 
 def batch_of(size: int, n_dev: int) -> int:
-    """The runs one compiled call carries for chunks of ``size`` runs: at least
-    ``MIN_BATCH``, a multiple of the devices (the rest padding)."""
-    return round_up(max(size, MIN_BATCH), n_dev)
+    """The runs one compiled call carries for chunks of ``size`` runs: a multiple of the
+    devices, at least ``MIN_BATCH`` on each (the rest padding)."""
+    return round_up(max(size, MIN_BATCH * n_dev), n_dev)
 
 
 def wanted_chunk(total: int, n_dev: int, chunk_size: int | None, platform: str = "cpu",
@@ -352,6 +355,7 @@ def plan_chunk(program: Program, inputs: Inputs, opts: RunOptions, log, min_chun
                             min_chunk_cpu, max_chunk)
     t0 = time.perf_counter()
     for _ in range(6):
+        CTRL_C.check()  # one swallowed while importing or tracing: not after a compile of minutes
         compiled = program.compile(inputs.chunk(0, batch_of(size, n_dev)))
         per_device = compiled_bytes(compiled)  # memory_analysis is per device under SPMD
         if per_device is None or per_device <= budget or fixed or size <= n_dev:
@@ -405,15 +409,16 @@ def check_partials(store: ResultStore, grid: Grid, segments) -> None:
 def resumable_partial(store: ResultStore, group: Group, todo: list[tuple[int, int]], n_dev: int, log,
                       max_chunk: int | None = None):
     """The group's chunk in progress that this run can continue (all its runs still to do,
-    its size a multiple of the devices and at most the env's ``max_chunk``, which a setting
-    that changes no result may have lowered since) and its runs as ``(row in group.cells,
-    replicate)``; or None. Chunks in progress that cannot be continued are deleted."""
+    its size at most the env's ``max_chunk``, which a setting that changes no result may have
+    lowered since; saved on another number of devices, it is padded anew: run_segments) and
+    its runs as ``(row in group.cells, replicate)``; or None. Chunks in progress that cannot
+    be continued are deleted."""
     row_of = {cell.cell_id: row for row, cell in enumerate(group.cells)}
     wanted = set(todo)
     found = None
     for partial in store.partials(group.index):
         runs = [(row_of.get(int(c)), int(r)) for c, r in zip(partial.cell_ids, partial.replicates)]
-        fits = partial.size % n_dev == 0 and (max_chunk is None or partial.size <= max_chunk)
+        fits = max_chunk is None or batch_of(partial.size, n_dev) <= max_chunk
         if found is None and all(r in wanted for r in runs) and fits:
             found = partial, runs
         else:
@@ -432,11 +437,16 @@ def run_segments(program: Program, host_inputs, store: ResultStore, group_index:
     saved = store.load_partial(store.partial_path(group_index, *ids))
     parts, start = [], 0
     if saved is not None:
-        fits = [(a.shape, a.dtype) for a in saved.carry] == [(a.shape, a.dtype) for a in jax.tree.leaves(shapes)]
+        # a chunk saved on another number of devices was padded to another batch: its n runs
+        # are the same, and the padding repeats the last of them (Inputs.chunk), as here
+        fits = [(a.shape[1:], a.dtype) for a in saved.carry] == [(a.shape[1:], a.dtype)
+                                                                 for a in jax.tree.leaves(shapes)]
         if fits:
-            carry = program.to_device(jax.tree.unflatten(jax.tree.structure(shapes), saved.carry))
-            parts, start = [saved.metrics], saved.next_episode
-            log(f"  continuing {saved.path.name} from episode {start + 1}")
+            leaves = [_padded(a, n, program.chunk) for a in saved.carry]
+            carry = program.to_device(jax.tree.unflatten(jax.tree.structure(shapes), leaves))
+            parts, start = [{k: _padded(v, n, program.chunk) for k, v in saved.metrics.items()}], saved.next_episode
+            anew = f" (saved as a batch of {saved.size}, now of {program.chunk})" if saved.size != program.chunk else ""
+            log(f"  continuing {saved.path.name} from episode {start + 1}{anew}")
             bar.advance(n * start / episodes)
         else:
             log(f"  {saved.path.name}: saved by other code (its state does not fit this program); started again")
@@ -454,6 +464,11 @@ def run_segments(program: Program, host_inputs, store: ResultStore, group_index:
             log(f"  {n} runs: episode {start} of {episodes} saved ({time.strftime('%H:%M:%S')})")
         bar.advance(n * length / episodes)
     return {k: np.concatenate([p[k] for p in parts], axis=1) for k in parts[-1]}
+
+
+def _padded(a: np.ndarray, n: int, size: int) -> np.ndarray:
+    """The first ``n`` rows of ``a`` (runs), padded to ``size`` by repeating the last."""
+    return a[np.minimum(np.arange(size), n - 1)]
 
 
 def run_group(grid: Grid, group: Group, todo: list[tuple[int, int]], pieces, mesh: Mesh, store: ResultStore,
@@ -729,5 +744,7 @@ def bench_program(spec: ExperimentSpec, runs: int, repeats: int = 1) -> dict[str
         times.append(time.perf_counter() - t0)
     trial = group.classes["trial"].build(group.static["trial"])  # every repeat takes the same steps
     steps = agent_steps(trial, {"steps": out["steps"][:runs]} if "steps" in out else {})
-    return {"runs": runs, "compile_s": compile_s, "run_s": min(times), "run_s_all": times,
+    # batch: the runs the program computed, padding included (a multiple of the devices);
+    # agent_steps are of the ``runs`` asked for alone
+    return {"runs": runs, "batch": size, "compile_s": compile_s, "run_s": min(times), "run_s_all": times,
             "agent_steps": steps, "memory_bytes": compiled_bytes(program.compiled)}

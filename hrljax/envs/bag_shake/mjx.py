@@ -381,8 +381,10 @@ def warp_physics(physics: mujoco.MjModel, n_objects: int, bags: int):
         raise SpecError("env.mjx_impl = 'warp' needs NVIDIA Warp, which is not installed: "
                         "pip install 'hrljax[warp]' (or warp-lang), or leave env.mjx_impl at 'jax'")
     if jax.device_count() > 1:
+        one = ("CUDA_VISIBLE_DEVICES=0" if jax.default_backend() == "gpu" else
+               "leave XLA_FLAGS' --xla_force_host_platform_device_count out")  # CPU devices are XLA's
         raise SpecError(f"env.mjx_impl = 'warp' runs on one device, and this process has {jax.device_count()}: "
-                        "make one visible (CUDA_VISIBLE_DEVICES=0) or leave env.mjx_impl at 'jax'")
+                        f"make one visible ({one}) or leave env.mjx_impl at 'jax'")
     from hrljax.experiment.cache import configure_warp  # here: the engine imports the envs
     from hrljax.experiment.results import installed_version
 
