@@ -41,9 +41,14 @@ def images(nb) -> int:
 
 
 @pytest.mark.slow
-def test_cq_lambda_notebook(tmp_path):
+def test_cq_lambda_notebook(tmp_path, monkeypatch):
+    from tests.test_cli import saved_figures
+
+    bars = saved_figures(monkeypatch, lambda fig: (fig.axes[-1].get_ylabel(), [t.get_text() for t in fig.axes[-1].texts]))
     small = ["trial.episodes=12", "env.max_actions=30", "learner.cq_lambda.forced_autonomous=2"]
     tiny_run("cq_lambda_vs_q_lambda", tmp_path / "cq", *small, seeds=3)
+    # Fig. 2's bars of advised runs carry the paper's 12 % interventions, read on their axis
+    assert bars["fig2_l_ave.png"] == ("share of runs with advised (bars; dashed: the paper)", ["paper 0.12 (all)"])
     # narrowed with --set as a user trying it would (a fixed setting is no column of summary.csv)
     tiny_run("cq_lambda_advisor_sweep", tmp_path / "sweep", "trial.episodes=6", "env.max_actions=20",
              "advisor.noise=0", "learner.backup=false", seeds=1)

@@ -343,7 +343,10 @@ def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
                 share = shade.loc[c["index"]]
                 ax2.bar(share.index, share.values, width=1.0, color=colour[c["index"]], alpha=0.15, lw=0)
         ax2.set_ylim(0, 1)
-        ax2.set_ylabel(f"share of runs with {fig_spec.shade} (bars)", fontsize=8)
+        # the paper's share beside the bars (Fig. 2's 0.12), read on their axis, which says so
+        on_bars = draw_claims(ax2, ctx, fig_spec.shade, colour, n_ep, cells)[0]
+        ax2.set_ylabel(f"share of runs with {fig_spec.shade} (bars{'; dashed: the paper' if on_bars else ''})",
+                       fontsize=8)
     fixed = dict(fig_spec.where or {})  # the selection: in the title, not in every label
     draw_bands(ax, bands, cells, colour, omit=fixed, marker=marker)
     ax.set_xlabel(fig_spec.xlabel or ctx.row_label())  # before the paper's marks, as in learning_curves
