@@ -1128,3 +1128,28 @@ def test_ctrl_c_latch_restores_the_handlers_and_hides_only_the_ctrl_c_it_raises_
             assert [type(u.exc_value) for u in seen] == [ValueError]
     finally:
         sys.unraisablehook = hook
+
+
+def test_ctrl_c_inside_a_long_call_into_c_is_answered_and_a_second_stops_now(tmp_path):
+    """A walkthrough's Ctrl-C went unanswered for the whole first compile (no Python handler runs
+    inside XLA's C++): the watcher thread says it will stop when the call returns, and a
+    second Ctrl-C stops the process at once (exit status 130), as SIGKILL would."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    probe = tmp_path / "probe.py"
+    probe.write_text("import hashlib\nfrom hrljax.core.ctrl_c import CTRL_C\nwith CTRL_C:\n    print('in', flush=True)\n"
+                     "    hashlib.pbkdf2_hmac('sha256', b'x', b'y', 100_000_000)  # C, without the GIL, for minutes\n")
+    proc = subprocess.Popen([sys.executable, str(probe)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**__import__("os").environ, "PYTHONPATH": str(ROOT)})
+    assert proc.stdout.readline() == "in\n"
+    t0 = time.time()
+    proc.send_signal(signal.SIGINT)
+    time.sleep(2.0)  # more than the watcher's patience (PATIENCE_S)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and time.time() - t0 < 30, err
+    assert "Ctrl-C: stopping when the compile or chunk of runs under way returns (Ctrl-C again to stop now)" in err
+    assert "interrupted again: stopped now; the runs saved so far stay saved" in err and "Traceback" not in err
