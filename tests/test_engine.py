@@ -488,6 +488,7 @@ def test_notebook_reads_name_what_exists_and_add_fixed_settings(tmp_path):
     setting that --set fixed (no table column) the value each cell ran."""
     from hrljax.core.errors import ResultsError
     from hrljax.experiment.plots import episode_bands
+    from hrljax.experiment.reduce import per_run_stats
 
     out = tmp_path / "r"
     run_experiment(load_spec(tiny(learner__alpha=[0.05, 0.1]), overrides=["learner.gamma=0.8"]),
@@ -506,6 +507,20 @@ def test_notebook_reads_name_what_exists_and_add_fixed_settings(tmp_path):
     assert wide["learner.alpha"].tolist() == summary["learner.alpha"].tolist() == [0.05, 0.1]
     with pytest.raises(ResultsError, match=r"'learner.gama' is not a setting .*did you mean 'learner.gamma'"):
         ctx.with_settings(summary, ["learner.gama"])
+    # from a walkthrough of the API: 'cell' (in every frame) was refused as a column, a single
+    # name was read letter by letter, a frame without cells gave a bare KeyError
+    assert list(ctx.runs(columns=["cell", "reward"]).columns) == list(runs.columns)
+    pd.testing.assert_frame_equal(ctx.runs(columns="reward"), runs, check_exact=True)
+    assert ctx.with_settings(summary, "learner.gamma")["learner.gamma"].tolist() == [0.8, 0.8]
+    with pytest.raises(ResultsError, match="with_settings: the frame has no 'cell' column"):
+        ctx.with_settings(summary.drop(columns="cell"), ["learner.gamma"])
+    with pytest.raises(ResultsError, match="per_run_stats: the runs have no 'cell' column"):
+        per_run_stats(ctx, runs.drop(columns="cell"))
+    with pytest.raises(ResultsError, match="is a file, not a results folder"):
+        Context.load(out / "summary.csv")
+    # NumPy values as overrides (a notebook's np.linspace) are the Python values they hold
+    as_numpy = load_spec(tiny(), overrides={"learner.alpha": np.array([0.05, 0.1]), "trial.episodes": np.int64(4)})
+    assert as_numpy.overrides == ["learner.alpha=[0.05, 0.1]", "trial.episodes=4"]
 
 
 def test_python_callers_get_named_errors_and_order_free_statistics(tmp_path):

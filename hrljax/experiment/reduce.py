@@ -60,7 +60,7 @@ class Context:
         it; :meth:`runs` gives its runs, :attr:`cells` its grid cells."""
         path = Path(out) / SPEC
         if not Path(out).is_dir():
-            raise ResultsError(f"{out}: no such folder")
+            raise ResultsError(f"{out} is a file, not a results folder" if Path(out).exists() else f"{out}: no such folder")
         if not path.exists():
             raise ResultsError(f"{out} is not an hrljax results folder (no {SPEC})")
         record = json.loads(path.read_text())
@@ -74,29 +74,37 @@ class Context:
         (every setting, dotted: ``"learner.alpha"``)."""
         return self.record["cells"]
 
-    def runs(self, columns: list[str] | None = None) -> pd.DataFrame:
+    def runs(self, columns: list[str] | str | None = None) -> pd.DataFrame:
         """The folder's runs as the summary reads them: the cells of spec.json (``cell``
-        numbered as there) and their first ``replicates`` runs; a folder once run with more
-        replicates or other cells keeps those runs on disk, and this leaves them out. For a
-        notebook: ``Context.load(folder).runs()`` rather than ``pandas.read_parquet``."""
+        numbered as there) and their first ``replicates`` runs, one row per run and episode
+        (or block), sorted by cell, replicate and episode; a folder once run with more
+        replicates or other cells keeps those runs on disk, and this leaves them out.
+        ``columns``: read only these (a name or a list; ``cell``, ``cell_id``,
+        ``replicate`` and ``episode`` always come). For a notebook:
+        ``Context.load(folder).runs()`` rather than ``pandas.read_parquet``."""
         cell_ids = {c["cell_id"]: c["index"] for c in self.cells}
         if columns is not None:
+            columns = [columns] if isinstance(columns, str) else list(columns)  # "duration_s" is one name
             known = set(self.metric_info) | set(self.columns) | {"cell_id", "replicate", "episode", "steps"}
             for col in columns:
-                if col not in known:
+                if col not in known | {"cell"}:
                     raise ResultsError(f"runs(columns=...): {col!r} is not a column of {self.out}'s runs"
                                        f"{did_you_mean(col, known)}; its metrics: {', '.join(self.metric_info)}")
+            columns = [c for c in columns if c != "cell"]  # made from cell_id, not read
         return load_runs(self.out, cell_ids, self.record["replicates"], columns)
 
-    def with_settings(self, df: pd.DataFrame, settings: list[str]) -> pd.DataFrame:
+    def with_settings(self, df: pd.DataFrame, settings: list[str] | str) -> pd.DataFrame:
         """``df`` (rows with a ``cell`` column: :meth:`runs`, summary.csv, per-run
-        statistics) with a column per named setting of each row's cell (``"advisor.noise"``),
-        whether or not it is a grid axis here: a setting that ``--set`` fixed is no
-        column of the tables, but every cell still has it."""
+        statistics) with a column per named setting of each row's cell (``"advisor.noise"``,
+        or a list of them), whether or not it is a grid axis here: a setting that ``--set``
+        fixed is no column of the tables, but every cell still has it."""
         by_cell = {c["index"]: c["settings"] for c in self.cells}
         known = {k for st in by_cell.values() for k in st}
+        if "cell" not in df:
+            raise ResultsError("with_settings: the frame has no 'cell' column (the cell's number in this "
+                               "folder, as runs(), per_run_stats and summary.csv have it)")
         out = df.copy()
-        for name in settings:
+        for name in [settings] if isinstance(settings, str) else settings:
             if name not in known:
                 raise ResultsError(f"with_settings: {name!r} is not a setting of {self.out}'s cells"
                                    f"{did_you_mean(name, known)}")
@@ -289,6 +297,10 @@ def per_run_stats(ctx: Context, runs: pd.DataFrame) -> pd.DataFrame:
     ``"metric:last"``). ``runs`` is :meth:`Context.runs` or any reordering or subset of its
     runs; every run in it must have all its rows (episodes 1 to n, the same n in a cell),
     since the statistics are over a run's whole course."""
+    missing = [c for c in ("cell", "replicate", "episode") if c not in runs]
+    if missing:
+        raise ResultsError(f"per_run_stats: the runs have no {', '.join(map(repr, missing))} column "
+                           "(pass Context.runs() or rows of it)")
     group_of = {c["index"]: c["group"] for c in ctx.cells}
     metrics_of = {g["index"]: set(g["metrics"]) for g in ctx.record["groups"]}
     rows = []

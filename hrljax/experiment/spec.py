@@ -32,6 +32,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from hrljax.core import registry
 from hrljax.core.errors import SpecError, did_you_mean
 from hrljax.core.settings import Setting, experiment_dirs
@@ -321,6 +323,8 @@ def load_spec(name_or_path: str | Path | dict, overrides: list[str] | tuple | di
         raise SpecError(f"overrides={overrides!r} is one string; give a list of them, [{overrides!r}], "
                         "or a dict of values, e.g. {'learner.alpha': 0.1}")
     if isinstance(overrides, dict):
+        # NumPy's numbers and arrays (a notebook's np.linspace) as the Python values they hold
+        overrides = {k: v.tolist() if isinstance(v, (np.ndarray, np.generic)) else v for k, v in overrides.items()}
         set_list = [set_override(raw, path, value) for path, value in overrides.items()]
     else:
         set_list = [apply_override(raw, item) for item in overrides]
