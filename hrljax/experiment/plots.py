@@ -42,6 +42,9 @@ def episode_bands(runs: pd.DataFrame, metric: str, smoothing: float | None = Non
 
     With ``smoothing`` (e.g. 0.8, the CQ paper's damping factor), each run's series is
     exponentially smoothed first: ``s_t = smoothing * s_{t-1} + (1 - smoothing) * x_t``.
+
+    Returns one row per cell and episode: ``cell``, ``episode``, ``mean``, ``std``,
+    ``count`` (runs) and the band's ``lo`` and ``hi``, for :func:`draw_bands`.
     """
     if metric not in runs.columns:
         from hrljax.core.errors import ResultsError, did_you_mean
@@ -144,8 +147,9 @@ def mark_row_spans(ax, ctx) -> None:
 
 
 def draw_bands(ax, bands: pd.DataFrame, cells, colour: dict[int, str], omit=(), marker=None) -> None:
-    """One line per cell with its band (from :func:`episode_bands`), on whole-numbered x
-    ticks (episodes, laps and blocks have no halves); the labels leave out the columns in
+    """One line per cell with its band (from :func:`episode_bands`), ``cells`` as
+    ``ctx.cells`` or ``ctx.select(...)`` gives them and ``colour`` a colour per cell index
+    (:func:`cell_styles`' first), on whole-numbered x ticks (episodes, laps and blocks have no halves); the labels leave out the columns in
     ``omit`` (those every drawn cell shares, which the title gives). ``marker``: a marker
     per cell index (:func:`cell_styles`), about eight along each line, staggered, hollow and
     drawn above every line so that noisy curves of hundreds of points do not hide them."""

@@ -109,7 +109,9 @@ def mib(n_bytes: float) -> str:
 
 class Interrupted(KeyboardInterrupt):
     """A run stopped by Ctrl-C, with what its results folder now holds (finished chunks are
-    written as they end, runs in progress at their last checkpoint)."""
+    written as they end, runs in progress at their last checkpoint): ``out`` the folder,
+    ``done`` of ``total`` runs of the grid saved there (earlier sessions' included),
+    ``partial`` whether runs in progress are saved at a checkpoint."""
 
     def __init__(self, out: Path, done: int, total: int, partial: bool):
         super().__init__(f"{done} of {total} runs saved in {out}")
