@@ -98,6 +98,9 @@ def test_too_few_physics_steps_for_the_servo_is_a_named_error(capsys):
     assert show("env.mjx_substeps=24", "env.servo_hz=5")[0] == 0
     code, err = show("env.servo_hz=[10,20]")  # 20 Hz at the default 48 steps: w h = 0.86
     assert code == 2 and "servo_hz = 20" in err and "mjx_substeps >= 51" in err
+    for huge in ("env.spacing_mm=1e30", "env.bag_length_m=1e30"):  # allowed values: an OverflowError's traceback
+        code, err = show(huge)
+        assert code == 2 and "no mjx_substeps up to its bound of 4096" in err and "Traceback" not in err, err
     assert main(["show", "q_lambda_bag_shake", "--set", "env.mjx_substeps=4"]) == 0
 
 

@@ -86,6 +86,7 @@ EPISODE_END, PER_READING = 0, 1  # reward_timing
 MJX_ONLY = ("mjx_substeps", "mjx_iterations", "mjx_ls_iterations", "mjx_warmstart", "mjx_unroll", "mjx_impl",
             "mjx_warp_bags", "mjx_table_contact", "servo_hz", "bag_mass_g")
 KINEMATIC_ONLY = ("substeps",)
+MJX_SUBSTEPS_HI = 4096  # env.mjx_substeps' bound (the MJX module's stability checks name it)
 
 
 def bag_shake_schema() -> Schema:
@@ -154,7 +155,7 @@ def bag_shake_schema() -> Schema:
         Float("reward_time_unit_s", 60.0, lo=0.0, lo_open=True, unit="s", source="reading of CQ Eq. 7",
               doc="unit of t_j in CQ Eq. 7 (minutes; see module doc)"),
         # -- settings of the MJX backend only (hrljax.envs.bag_shake.mjx) --
-        Int("mjx_substeps", 48, lo=2, hi=4096, static=True, keyed=False, source="numerics",
+        Int("mjx_substeps", 48, lo=2, hi=MJX_SUBSTEPS_HI, static=True, keyed=False, source="numerics",
             doc="physics steps per action, of equal length (mjx backend): 3.3-6.9 ms at the defaults; "
                 "sustained shaking opens ~8 points more knots than the fine-step limit (192: within "
                 "1.2 %; 24 is unstable; see the mjx module docstring)"),

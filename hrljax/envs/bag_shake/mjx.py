@@ -219,7 +219,8 @@ with contextlib.redirect_stdout(io.StringIO()):
 from hrljax.core.errors import SpecError
 from hrljax.core.numerics import fsum, norm3
 from hrljax.envs.bag_shake import grid, knot
-from hrljax.envs.bag_shake.kinematic import EpisodeNoise, KinematicBagShake, deliver_reward, move_phases
+from hrljax.envs.bag_shake.kinematic import (MJX_SUBSTEPS_HI, EpisodeNoise, KinematicBagShake, deliver_reward,
+                                             move_phases)
 
 G = knot.G
 XML_PATH = Path(__file__).with_name("bag_shake.xml")
@@ -253,16 +254,26 @@ def check_step_stability(substeps: int, cells: list[dict]) -> None:
     0.86: random moves then open 94 % of knots, against 2.7 % at 48;
     ``benchmarks/bag_shake_mjx_runs.py substeps``.)"""
     for c in cells:
-        reach_mm, longest = longest_move(c)
+        with np.errstate(over="ignore", invalid="ignore"):  # a move of 1e30 mm: inf, refused below
+            reach_mm, longest = longest_move(c)
         w = 2.0 * np.pi * c["servo_hz"]
         if w * longest / substeps >= SERVO_STABLE_WH:
-            need = int(np.floor(w * longest / SERVO_STABLE_WH)) + 1
+            need = _fewest_substeps(w * longest / SERVO_STABLE_WH)
             raise SpecError(
                 f"env.mjx_substeps = {substeps} is too few for this cell (servo_hz = {c['servo_hz']:g}): the "
                 f"longest move ({reach_mm:.0f} mm) lasts {longest:.3f} s, a physics step "
                 f"{1e3 * longest / substeps:.1f} ms, and the gripper's servo is integrated stably only "
                 f"below {1e3 * SERVO_STABLE_WH / w:.1f} ms (2 pi servo_hz h < 2 (sqrt 2 - 1)); allowed: "
-                f"mjx_substeps >= {need} (the default is 48)")
+                f"{need} (the default is 48)")
+
+
+def _fewest_substeps(x: float) -> str:
+    """"mjx_substeps >= N" for the fewest whole steps above ``x``, or what to change where no
+    number of them is allowed (``x`` beyond the setting's range, or infinite: a move or a bag
+    of 1e30 m)."""
+    if np.isfinite(x) and x < MJX_SUBSTEPS_HI:
+        return f"mjx_substeps >= {int(np.floor(x)) + 1}"
+    return f"no mjx_substeps up to its bound of {MJX_SUBSTEPS_HI}: shorten the move or change the bag"
 
 
 def swing_damping_coefficient(zeta, m_bag, m_load, length):
@@ -301,15 +312,16 @@ def check_swing_stability(substeps: int, n_objects: int, cells: list[dict]) -> N
     ``accel_m_s2``, ``dwell_s``, ``swing_damping``, ``bag_mass_g``, ``object_mass_g`` and
     ``bag_length_m``."""
     for c in cells:
-        ratio = empty_swing_ratio(substeps, n_objects, c)
+        with np.errstate(over="ignore", invalid="ignore"):  # a bag of 1e30 m: inf, refused below
+            ratio = empty_swing_ratio(substeps, n_objects, c)
         if ratio >= SWING_STABLE_CH_I:
-            need = int(np.floor(ratio * substeps / SWING_STABLE_CH_I)) + 1
+            need = _fewest_substeps(ratio * substeps / SWING_STABLE_CH_I)
             raise SpecError(
                 f"env.mjx_substeps = {substeps} is too few for this cell's swing (swing_damping = "
                 f"{c['swing_damping']:g}, {n_objects} objects of {c['object_mass_g']:g} g, bag_mass_g = "
                 f"{c['bag_mass_g']:g}, bag_length_m = {c['bag_length_m']:g}): the damping set for the loaded bag, "
                 f"integrated explicitly, gives c h / I = {ratio:.2f} once the bag is empty, and it diverges "
-                f"(NaN physics) from 2; allowed: mjx_substeps >= {need}, or a lighter load, a heavier bag or a "
+                f"(NaN physics) from 2; allowed: {need}, or a lighter load, a heavier bag or a "
                 f"smaller swing_damping")
 
 
