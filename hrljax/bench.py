@@ -67,6 +67,12 @@ def numpy_baseline(spec, runs: int) -> dict | None:
 def run_bench(experiment: str, runs: list[int], numpy_runs: int = 2, episodes: int | None = None,
               overrides: list[str] = (), out: Path | None = None) -> list[dict]:
     overrides = list(overrides) + ([f"trial.episodes={episodes}"] if episodes is not None else [])
+    if out is not None:  # before the timing, not after it
+        try:
+            with open(out, "a"):
+                pass
+        except OSError as e:
+            raise SpecError(f"--out {out}: cannot be written ({e.strerror}); give a file in a folder that exists") from None
     spec = load_spec(experiment, overrides=overrides, replicates=1)
     try:
         grid = resolve(spec)

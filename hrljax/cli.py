@@ -25,9 +25,17 @@ from pathlib import Path
 from hrljax.core.errors import HrljaxError, SpecError
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's, whose errors ("--seeds: invalid int value: 'x'") are one line, as every
+    other bad input's, not its usage block: 'hrljax COMMAND --help' shows that."""
+
+    def error(self, message):
+        self.exit(2, f"error: {message} (see '{self.prog} --help')\n")
+
+
 def _parser() -> argparse.ArgumentParser:
     first, examples, rest = __doc__.split("\n\n", 2)  # the module docstring: its examples are --help's
-    p = argparse.ArgumentParser(prog="hrljax", description=first.replace("``hrljax``: ", "").capitalize(),
+    p = _Parser(prog="hrljax", description=first.replace("``hrljax``: ", "").capitalize(),
                                 epilog=f"examples:\n{examples}\n\n{rest.strip()}",
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -215,7 +223,7 @@ def cmd_run(args) -> int:
     if args.seeds is not None and args.seeds < 1:
         raise SpecError(f"--seeds {args.seeds}: must be at least 1")
     opts = RunOptions(out=args.out, chunk_size=args.chunk_size,
-                      max_memory=parse_memory(args.max_memory) if args.max_memory else None,
+                      max_memory=parse_memory(args.max_memory) if args.max_memory is not None else None,
                       fresh=args.fresh, progress=not args.quiet, checkpoint_every=args.checkpoint_every)
     spec = load_spec(args.experiment, overrides=args.set, replicates=args.seeds, seed=args.seed)
     if args.distributed:

@@ -20,6 +20,8 @@ BAD = [
     (["--set", "learner.epsilon=[0.1,2.0]"], ["learner.epsilon = 2.0", "[0, 1]"]),
     (["--set", "trial.episodes=0"], ["trial.episodes = 0", "[1, 1000000]"]),
     (["--seeds", "0"], ["--seeds", "at least 1"]),
+    (["--seeds", "10000001"], ["replicates (--seeds) = 10000001 is out of range", "[1, 10000000]"]),  # MemoryError
+    (["--max-memory", ""], ["--max-memory '': expected a size such as 8GB"]),  # was ignored
     (["--set", "learner.alpha=[]"], ["learner.alpha", "empty grid axis"]),
     (["--set", "learner.momentum=[0.1,0.2]"], ["learner.momentum", "not a setting of learner 'q_lambda'"]),
     (["--set", "env.name=bag_shaker"], ["env.name", "did you mean 'bag_shake'"]),
@@ -86,6 +88,19 @@ def test_bad_input_exits_2_with_a_message(extra, expected, capsys, tmp_path):
     assert "Traceback" not in err
     assert err.count("\n") <= 3  # one message, not traceback soup
     assert not (tmp_path / "r").exists()  # refused before the folder is made
+
+
+def test_a_flag_of_the_wrong_type_is_one_line(capsys):
+    """argparse's own errors printed its usage block above 'invalid int value'; they are one
+    line, as every other bad input's, naming the command's --help."""
+    for argv, words in ((["run", "q_lambda_bag_shake", "--seeds", "x"], "argument --seeds: invalid int value: 'x'"),
+                        (["bench", "q_lambda_bag_shake", "--episodes", "x"], "argument --episodes: invalid int value"),
+                        (["frob"], "invalid choice: 'frob'")):
+        with pytest.raises(SystemExit) as stop:
+            main(argv)
+        err = capsys.readouterr().err
+        assert stop.value.code == 2 and words in err and err.count("\n") == 1 and "usage:" not in err, err
+        assert f"(see 'hrljax{' ' + argv[0] if argv[0] != 'frob' else ''} --help')" in err
 
 
 def test_help_lists_the_commands_and_examples(capsys):
@@ -970,6 +985,8 @@ def test_bench_times_one_program_and_says_which(tmp_path, capsys):
     assert "or trial.block a divisor of it (--set trial.block=N)" in err and "Traceback" not in err
     assert main(["bench", "q_lambda_bag_shake", "--runs", "2", "--numpy-runs", "-1"]) == 2  # it said "(--numpy-runs 0)"
     assert "--numpy-runs -1: must be 0 (no NumPy baseline) or more" in capsys.readouterr().err
+    assert main(["bench", "q_lambda_bag_shake", "--runs", "2", "--out", str(tmp_path)]) == 2  # after the timing, a traceback
+    assert f"--out {tmp_path}: cannot be written (Is a directory)" in capsys.readouterr().err
 
 
 def test_progress_of_runs_in_segments_ends_at_the_whole_count():

@@ -402,8 +402,9 @@ def test_checkpoints_are_refused_where_they_cannot_be_made(tmp_path):
 
     trial = EpisodicTrial({"episodes": 50_000, "block": 100})
     assert [trial.segment_length(n) for n in (5000, 3000, 10**6, 100)] == [5000, 2500, 50_000, 100]
-    with pytest.raises(SpecError, match="experiment.checkpoint_every = 0 is out of range"):
-        load_spec(tiny(experiment__checkpoint_every=0))
+    with pytest.raises(SpecError, match="experiment.checkpoint_every = -1 is out of range"):
+        load_spec(tiny(experiment__checkpoint_every=-1))
+    assert load_spec(tiny(experiment__checkpoint_every=0)).checkpoint_every == 0  # never, as --checkpoint-every 0
     with pytest.raises(SpecError, match=r"checkpoint_every \(--checkpoint-every\) = 4 is not allowed: .* each a "
                                         r"length that divides trial.episodes = 7, .*; the nearest allowed: 1 or 7$"):
         run_experiment(load_spec(tiny(experiment__checkpoint_every=4, trial__episodes=7)),

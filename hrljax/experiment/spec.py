@@ -39,6 +39,9 @@ from hrljax.core.errors import SpecError, did_you_mean
 from hrljax.core.settings import Setting, experiment_dirs
 
 COMPONENT_KINDS = ("env", "learner", "advisor", "trial")
+# Runs a cell, at most: the engine plans every run of a grid in host memory (a list of its runs,
+# their keys and inputs), which at 4e9 ran out of it (MemoryError); papers run tens, sweeps thousands
+MAX_REPLICATES = 10**7
 SECTIONS = ("experiment", *COMPONENT_KINDS, "table", "paper", "compare", "figure", "condition")
 EXPERIMENT_KEYS = {
     "name": "experiment name (defaults to the file name)",
@@ -51,7 +54,7 @@ EXPERIMENT_KEYS = {
     "min_chunk_cpu": "at least this many runs per compiled call on a CPU instead of 64: for experiments of "
                      "few long runs, so that progress shows and an interruption loses little",
     "checkpoint_every": "save runs in progress every this many episodes, so that an interrupted run resumes "
-                        "from its last checkpoint (episodic trials; the numbers do not change)",
+                        "from its last checkpoint (episodic trials; the numbers do not change; 0: never)",
     "pair_over": "settings (or sections) left out of the run keys, so cells that differ only "
                  "in them see the same random numbers (a paired comparison)",
     "interpretation": "readings of the paper chosen where it is ambiguous",
@@ -358,16 +361,17 @@ def load_spec(name_or_path: str | Path | dict, overrides: list[str] | tuple | di
                             f"allowed: {', '.join(EXPERIMENT_KEYS)}")
     default_name = Path(source).stem if source != "<python>" else "experiment"
     name = _str(exp.get("name", default_name), "experiment.name")
-    for key, lo, hi in (("replicates", 1, None), ("replicates_cpu", 1, None), ("seed", 0, 2**31 - 1)):
+    for key, lo, hi in (("replicates", 1, MAX_REPLICATES), ("replicates_cpu", 1, MAX_REPLICATES), ("seed", 0, 2**31 - 1)):
         if key in exp:  # checked also where --seeds or --seed replaces it: the file stays someone's to run
             _int(exp[key], f"experiment.{key}", lo=lo, hi=hi)
     # experiment.replicates given with --set is meant on every backend
     if (replicates is None and "experiment.replicates" not in set_paths and "replicates_cpu" in exp
             and _default_backend() == "cpu"):
-        reps = _int(exp["replicates_cpu"], "experiment.replicates_cpu", lo=1)
+        reps = _int(exp["replicates_cpu"], "experiment.replicates_cpu", lo=1, hi=MAX_REPLICATES)
     else:
         reps = _int(replicates if replicates is not None else exp.get("replicates", 16),
-                    "replicates (--seeds)" if replicates is not None else "experiment.replicates", lo=1)
+                    "replicates (--seeds)" if replicates is not None else "experiment.replicates", lo=1,
+                    hi=MAX_REPLICATES)
     the_seed = _int(seed if seed is not None else exp.get("seed", 0),
                     "--seed" if seed is not None else "experiment.seed", lo=0, hi=2**31 - 1)
     pair_over = exp.get("pair_over", [])
@@ -390,7 +394,7 @@ def load_spec(name_or_path: str | Path | dict, overrides: list[str] | tuple | di
         replicates=reps,
         pair_over=pair_over,
         min_chunk_cpu=_int(exp["min_chunk_cpu"], "experiment.min_chunk_cpu", lo=1) if "min_chunk_cpu" in exp else None,
-        checkpoint_every=(_int(exp["checkpoint_every"], "experiment.checkpoint_every", lo=1)
+        checkpoint_every=(_int(exp["checkpoint_every"], "experiment.checkpoint_every", lo=0)  # 0: never, as --checkpoint-every 0
                           if "checkpoint_every" in exp else None),
         components={k: raw[k] for k in COMPONENT_KINDS if k in raw},
         table=table, claims=claims, compares=compares,
