@@ -36,8 +36,7 @@ class _Parser(argparse.ArgumentParser):
 def _parser() -> argparse.ArgumentParser:
     first, examples, rest = __doc__.split("\n\n", 2)  # the module docstring: its examples are --help's
     p = _Parser(prog="hrljax", description=first.replace("``hrljax``: ", "").capitalize(),
-                                epilog=f"examples:\n{examples}\n\n{rest.strip()}",
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+                epilog=f"examples:\n{examples}\n\n{rest.strip()}", formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     sub.add_parser("list", help="list the experiments shipped in experiments/")

@@ -149,7 +149,8 @@ def mark_row_spans(ax, ctx) -> None:
 def draw_bands(ax, bands: pd.DataFrame, cells, colour: dict[int, str], omit=(), marker=None) -> None:
     """One line per cell with its band (from :func:`episode_bands`), ``cells`` as
     ``ctx.cells`` or ``ctx.select(...)`` gives them and ``colour`` a colour per cell index
-    (:func:`cell_styles`' first), on whole-numbered x ticks (episodes, laps and blocks have no halves); the labels leave out the columns in
+    (:func:`cell_styles`' first), on whole-numbered x ticks (episodes, laps and blocks
+    have no halves); the labels leave out the columns in
     ``omit`` (those every drawn cell shares, which the title gives). ``marker``: a marker
     per cell index (:func:`cell_styles`), about eight along each line, staggered, hollow and
     drawn above every line so that noisy curves of hundreds of points do not hide them."""

@@ -20,7 +20,7 @@ class _Bar:
 
     def advance(self, n: float) -> None:
         """``n`` more runs done; a sum of fractions (segments of runs) within rounding of a
-        whole number is shown as it (three thirds of 4 runs read '11/12' of 12)."""
+        whole number is shown as it (ten tenths of 4 runs summed to 3.9999999999999996, shown '3/4')."""
         self.done += n
         if self.p is not None:
             whole = round(self.done)

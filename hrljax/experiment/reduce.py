@@ -355,7 +355,8 @@ def _ci_kind(ctx: Context, col: str, sub: pd.DataFrame) -> dict[str, bool]:
     """:func:`stats.mean_ci`'s ``share`` and ``fraction`` for per-run column ``col``: an
     indicator metric read over one row is a share of runs, over several a fraction per run."""
     share = _is_share(ctx, col, sub)
-    return {"share": share, "fraction": not share and bool(ctx.metric_info.get(col.rpartition(":")[0], {}).get("indicator"))}
+    indicator = bool(ctx.metric_info.get(col.rpartition(":")[0], {}).get("indicator"))
+    return {"share": share, "fraction": indicator and not share}
 
 
 def _is_share(ctx: Context, col: str, sub: pd.DataFrame) -> bool:
