@@ -1162,6 +1162,7 @@ def test_ctrl_c_inside_a_long_call_into_c_is_answered_and_a_second_stops_now(tmp
     proc = subprocess.Popen([sys.executable, str(probe)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**__import__("os").environ, "PYTHONPATH": str(ROOT)})
     assert proc.stdout.readline() == "in\n"
+    time.sleep(1.0)  # into the C call: a Ctrl-C still in Python is answered by the handler (CI saw it so)
     t0 = time.time()
     proc.send_signal(signal.SIGINT)
     time.sleep(2.0)  # more than the watcher's patience (PATIENCE_S)
