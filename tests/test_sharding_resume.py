@@ -116,7 +116,7 @@ def test_one_run_a_device_is_the_run_of_any_batch(tmp_path):
 
 
 def test_a_chunk_in_progress_continues_on_another_number_of_devices(tmp_path):
-    """A chunk of 3 runs saved at episode 40 on one device (a batch of 3) was deleted and run
+    """A chunk of 3 runs saved at episode 40 (or 80) on one device (a batch of 3) was deleted and run
     again from episode 1 when resumed on 4 devices (3 is no multiple of 4); it is continued,
     padded anew to 8 by repeating its last run, and the runs equal an uninterrupted run's."""
     import numpy as np
@@ -135,7 +135,7 @@ def test_a_chunk_in_progress_continues_on_another_number_of_devices(tmp_path):
     saved = list((out / "partial").glob("*.npz"))
     assert proc.returncode == -signal.SIGKILL and len(saved) == 1
     with np.load(saved[0]) as z:
-        assert int(z["size"]) == 3 and int(z["next_episode"]) == 40
+        assert int(z["size"]) == 3 and int(z["next_episode"]) in (40, 80)  # killed after the first save or the second
     again = cli([*args, "--out", str(out)], devices=4)
     assert again.returncode == 0, again.stderr
     assert "continuing" in again.stderr and "(saved as a batch of 3, now of 8)" in again.stderr
