@@ -21,7 +21,7 @@ import numpy as np
 from hrljax.core.errors import SpecError
 from hrljax.experiment.grid import resolve
 from hrljax.experiment.results import environment_record
-from hrljax.experiment.runner import bench_program
+from hrljax.experiment.runner import MIN_BATCH, batch_of, bench_program
 from hrljax.experiment.spec import load_spec
 
 
@@ -107,11 +107,13 @@ def run_bench(experiment: str, runs: list[int], numpy_runs: int = 2, episodes: i
     else:
         print(f"slots/s: '-' (trial {comps['trial'].name} has no fixed horizon of action slots)")
     n_dev = env_rec["device_count"]
-    if any(n % n_dev for n in runs):
-        print(f"runs that are no multiple of the {n_dev} devices are padded to one (the padding's steps are "
-              "not counted, its time is): 'computed' gives the runs the program stepped")
+    padded = any(batch_of(n, n_dev) != n for n in runs)  # as the runner pads a chunk
+    if padded:
+        print(f"runs are padded as the runner pads a chunk, to a multiple of the {n_dev} device(s) with at least "
+              f"{MIN_BATCH} on each (the padding's steps are not counted, its time is): 'computed' gives the "
+              "runs the program stepped")
     header = f"{'runs':>9} {'compile s':>10} {'run s':>9} {'agent-steps/s':>15} {'slots/s':>14} {'x NumPy':>9}"
-    print(header + (f" {'computed':>9}" if n_dev > 1 else ""))
+    print(header + (f" {'computed':>9}" if padded else ""))
     records = []
     for n in runs:
         res = bench_program(spec, n, repeats=2 if n <= 100_000 else 1)
@@ -121,7 +123,7 @@ def run_bench(experiment: str, runs: list[int], numpy_runs: int = 2, episodes: i
         shown = f"{ratio:>9.1f}" if base else f"{'-':>9}"
         slots_shown = f"{slots:>14,.0f}" if slots_per_run else f"{'-':>14}"
         print(f"{n:>9} {res['compile_s']:>10.1f} {res['run_s']:>9.3f} {rate:>15,.0f} {slots_shown} {shown}"
-              + (f" {res['batch']:>9}" if n_dev > 1 else ""), flush=True)
+              + (f" {res['batch']:>9}" if padded else ""), flush=True)
         rec = {"experiment": spec.name, "overrides": overrides, "program": grid.program_label(group), **res,
                "agent_steps_per_s": rate, "slots_per_s": slots, "numpy": base, "speedup_vs_numpy": ratio,
                "env": env_rec}

@@ -145,13 +145,14 @@ def test_a_chunk_in_progress_continues_on_another_number_of_devices(tmp_path):
 
 def test_bench_on_several_devices_says_what_it_computed(tmp_path):
     """One run on 4 devices was timed padded to 4 and reported as one run's rate, about a
-    quarter of it, with nothing said; the table now gives the runs computed."""
+    quarter of it, with nothing said; the table now gives the runs computed, padded as the
+    runner pads a chunk (two a device at least)."""
     import json
 
     out = tmp_path / "bench.jsonl"
     done = cli(["bench", "q_lambda_bag_shake", "--runs", "1,4", "--episodes", "2", "--numpy-runs", "0",
                 "--out", str(out)], devices=4)
     assert done.returncode == 0, done.stderr
-    assert "runs that are no multiple of the 4 devices are padded to one" in done.stdout
+    assert "runs are padded as the runner pads a chunk, to a multiple of the 4 device(s) with at least 2" in done.stdout
     assert "computed" in done.stdout.splitlines()[-3]  # the header
-    assert [json.loads(line)["batch"] for line in out.read_text().splitlines()] == [4, 4]
+    assert [json.loads(line)["batch"] for line in out.read_text().splitlines()] == [8, 8]

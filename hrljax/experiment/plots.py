@@ -263,11 +263,9 @@ def draw_threshold_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: in
         beside = width / 2 - 0.3 * ax.xaxis.label.get_size() * len(ax.get_xlabel()) > 0.42 * 7 * len(text) + 6
         ax.annotate(text, (1.0, 0.5 if beside else 0.0), xycoords=("axes fraction", ax.xaxis.label),
                     xytext=(0, 0 if beside else -1), textcoords="offset points", fontsize=7, ha="right",
-                    va="center" if beside else "top", gid=PAST_END)
+                    va="center" if beside else "top")
     return drawn
 
-
-PAST_END = "paper-past-end"  # the gid of the note of paper episodes beyond the axis
 
 
 PAPER_LABEL = "paper-label"  # the gid of the labels stack_labels writes

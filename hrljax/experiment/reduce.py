@@ -495,6 +495,7 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
             matched = bool(cell_pairs) and all(
                 ctx.cells[x].get("key_id") is not None and ctx.cells[x].get("key_id") == ctx.cells[y].get("key_id")
                 for x, y in cell_pairs)
+            both = cmp_prs[cmp_prs["cell"].isin(list(ia) + list(ib))]  # the runs the rows' "over" is of
             for stat in comp.stats:
                 col = stat_column(ctx, stat, comp.window)
                 a = cmp_prs.loc[cmp_prs["cell"].isin(ia) & ~cmp_prs["nonfinite"], col] if col in cmp_prs else []
@@ -526,7 +527,7 @@ def compare_table(ctx: Context, prs: pd.DataFrame) -> pd.DataFrame:
                 rows.append({
                     "label": comp.label, "a": name_a, "b": name_b, "within": within,
                     "stat": stat, "window": comp.window if col != stat else "",
-                    "over": _window_text(ctx, cmp_prs[cmp_prs["cell"].isin(list(ia) + list(ib))], stat, comp.window),
+                    "over": _window_text(ctx, both, stat, comp.window),
                     "mean_a": ts.mean_a, "mean_b": ts.mean_b, "n_a": ts.n_a, "n_b": ts.n_b,
                     "improvement_pct": improvement, "welch_t": ts.welch_t, "welch_p": ts.welch_p,
                     "mwu_u": ts.mwu_u, "mwu_p": ts.mwu_p, "p_a_better": p_a_better,

@@ -731,7 +731,7 @@ def bench_program(spec: ExperimentSpec, runs: int, repeats: int = 1) -> dict[str
     program = Program(group.trial(), mesh)
     todo = [(i % len(group.cells), i // len(group.cells)) for i in range(runs)]
     inputs = Inputs(grid, group, todo)
-    size = round_up(runs, program.n_dev)
+    size = batch_of(runs, program.n_dev)  # the runner's padding: what a chunk of ``runs`` computes
     t0 = time.perf_counter()
     program.compiled = program.compile(inputs.chunk(0, size))
     compile_s = time.perf_counter() - t0
@@ -746,7 +746,7 @@ def bench_program(spec: ExperimentSpec, runs: int, repeats: int = 1) -> dict[str
         times.append(time.perf_counter() - t0)
     trial = group.classes["trial"].build(group.static["trial"])  # every repeat takes the same steps
     steps = agent_steps(trial, {"steps": out["steps"][:runs]} if "steps" in out else {})
-    # batch: the runs the program computed, padding included (a multiple of the devices);
-    # agent_steps are of the ``runs`` asked for alone
+    # batch: the runs the program computed, padding included (batch_of); agent_steps are of
+    # the ``runs`` asked for alone
     return {"runs": runs, "batch": size, "compile_s": compile_s, "run_s": min(times), "run_s_all": times,
             "agent_steps": steps, "memory_bytes": compiled_bytes(program.compiled)}
