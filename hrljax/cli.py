@@ -29,7 +29,17 @@ class _Parser(argparse.ArgumentParser):
     """argparse's, whose errors ("--seeds: invalid int value: 'x'") are one line, as every
     other bad input's, not its usage block: 'hrljax COMMAND --help' shows that."""
 
+    def parse_known_args(self, args=None, namespace=None):
+        self._args = list(sys.argv[1:] if args is None else args)  # for error()'s hint
+        return super().parse_known_args(args, namespace)
+
     def error(self, message):
+        flag = message.partition("argument ")[2].partition(":")[0]
+        args = getattr(self, "_args", [])
+        given = args[args.index(flag) + 1] if flag in args[:-1] else ""
+        if message.endswith("expected one argument") and given.startswith("-") \
+                and given.partition("=")[0] not in self._option_string_actions:  # '--max-memory -1GB' reads as a flag
+            message += f" ('{given}' reads as a flag: write {flag}={given})"
         self.exit(2, f"error: {message} (see '{self.prog} --help')\n")
 
 
@@ -149,18 +159,33 @@ def cmd_show(args) -> int:
         names = sorted({c.settings.get(f"{kind}.name") for c in grid.cells} - {None})
         for name in names:
             cls = registry.lookup(kind, name)
-            cell = next(c for c in grid.cells if c.settings.get(f"{kind}.name") == name)
+            cells = [c for c in grid.cells if c.settings.get(f"{kind}.name") == name]
             print(f"\n[{kind}] {name}: {cls.summary}")
             for s in cls.schema:
-                val = cell.settings[f"{kind}.{s.name}"]
+                val = cells[0].settings[f"{kind}.{s.name}"]
                 axis = next((a for a in grid.axes if a.kind == kind and a.key == s.name), None)
                 swept = axis is not None
                 tag = "static " if s.static else ""
                 shown = json.dumps(list(axis.values) if swept else val, default=str)  # an axis: all its values
-                print(f"  {s.name:<20} = {shown:<12} {'(grid axis) ' if swept else ''}{tag}{s.allowed()}"
+                owned = "" if swept else _by_condition(cells, f"{kind}.{s.name}")
+                print(f"  {s.name:<20} = {shown:<12} {'(grid axis) ' if swept else ''}{owned}{tag}{s.allowed()}"
                       f"{'; ' + s.unit if s.unit else ''}. {s.doc}" + (f" [{s.source}]" if s.source else ""))
     show_reporting(spec, grid)
     return 0
+
+
+def _by_condition(cells, key: str) -> str:
+    """"(by condition: 'attentive', 'noisy' 0.9; 'lazy' 0.3) " where [[condition]] entries give a
+    setting different values in these cells, else ''."""
+    by_value: dict[str, list[str]] = {}
+    for c in cells:
+        named = by_value.setdefault(json.dumps(c.settings[key], default=str), [])
+        if c.label.get("condition") not in named:
+            named.append(c.label.get("condition"))
+    if len(by_value) < 2:
+        return ""
+    said = "; ".join(", ".join(f"'{n}'" for n in names) + f" {value}" for value, names in by_value.items())
+    return f"(by condition: {said}) "
 
 
 def show_reporting(spec, grid) -> None:

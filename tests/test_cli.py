@@ -95,7 +95,12 @@ def test_a_flag_of_the_wrong_type_is_one_line(capsys):
     line, as every other bad input's, naming the command's --help."""
     for argv, words in ((["run", "q_lambda_bag_shake", "--seeds", "x"], "argument --seeds: invalid int value: 'x'"),
                         (["bench", "q_lambda_bag_shake", "--episodes", "x"], "argument --episodes: invalid int value"),
-                        (["frob"], "invalid choice: 'frob'")):
+                        (["frob"], "invalid choice: 'frob'"),
+                        (["run", "q_lambda_bag_shake", "--max-memory", "-1GB"],
+                         "argument --max-memory: expected one argument ('-1GB' reads as a flag: write "
+                         "--max-memory=-1GB)"),
+                        (["run", "q_lambda_bag_shake", "--seeds", "--quiet"],
+                         "argument --seeds: expected one argument (see")):
         with pytest.raises(SystemExit) as stop:
             main(argv)
         err = capsys.readouterr().err
@@ -419,6 +424,21 @@ def test_list_and_show(capsys):
     out = capsys.readouterr().out
     assert "axis learner.alpha: [0.02, 0.05]" in out
     assert "trace_capacity" in out and "static" in out
+
+
+def test_show_marks_the_settings_that_conditions_own(capsys):
+    """show printed p_punish = 0.9 for itbf_human_kinds, whose 'lazy' human presses with 0.3:
+    a setting the [[condition]] entries give different values says which gets which, and one
+    condition kept alone shows its own value unmarked."""
+    assert main(["show", "itbf_human_kinds"]) == 0
+    out = capsys.readouterr().out
+    assert "(by condition: 'attentive', 'anticipating', 'noisy' 0.9; 'lazy' 0.3)" in out
+    assert "(by condition: 'attentive', 'lazy', 'noisy' 0.0; 'anticipating' 2.0)" in out
+    assert not any("by condition" in line for line in out.splitlines() if "tolerance_m" in line)
+    assert main(["show", "itbf_human_kinds", "--set", "condition=lazy"]) == 0
+    out = capsys.readouterr().out
+    line = next(line for line in out.splitlines() if line.strip().startswith("p_punish"))
+    assert "0.3" in line and "by condition" not in out
 
 
 def test_a_set_that_conditions_also_set_is_refused(capsys):
