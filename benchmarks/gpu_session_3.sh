@@ -38,6 +38,10 @@
 #   phase 15: IT_bf's four kinds of human alone (itbf_human_kinds, 256 robots each; about 5 min on an
 #            H200, 9 on an H100), remade for the fair observer's errors of 2026-12-24 (README, IT_bf)
 #   phase 16: phase 12's first half alone, the CQ(lambda) advisor sweep at 200 a cell (25 s on an H100)
+#   phase 17: where a physics step's time goes on the device (benchmarks/mjx_profile.py): a Perfetto
+#            trace at 1 and 2000 bags, kernels' busy time against the gaps between them, with XLA's
+#            default command buffers and with none; then the step's latency at 2000 bags with none,
+#            the default and the loops' (WHILE, CONDITIONAL) command buffers, untraced
 #   phase 12: the CQ(lambda) advisor sweep at its GPU replicates (576 cells x 200 runs, kinematic; README,
 #            CQ(lambda)), then IT_bf wall following at 1000 robots in the time left (phase 7's first half)
 # 2026-12-14 on one H100, with the MJX numerics of that morning (two Newton iterations,
@@ -115,6 +119,14 @@ case "$phase" in
     tar czf "$OUT/variants.tgz" -C /tmp var  # before CQ vs Q, which a short call may cut
     [ -n "$HRLJAX_SETS" ] && cq_vs_q $((500 - SECONDS))
     kernels_in_time_left ;;
+17) run 200 python3 benchmarks/mjx_profile.py --bags 1,2000 --out "$OUT/mjx_profile.json"
+    XLA_FLAGS=--xla_gpu_enable_command_buffer= run 120 python3 benchmarks/mjx_profile.py --bags 2000 \
+      --trace-dir /tmp/mjx_profile_nocmdbuf --out "$OUT/mjx_profile_nocmdbuf.json"
+    cp "$(ls -t /tmp/mjx_profile/bags2000/plugins/profile/*/perfetto_trace.json.gz | head -1)" "$OUT/trace_2000.json.gz"
+    variant default ""
+    variant nocmdbuf --xla_gpu_enable_command_buffer=
+    variant cmdbuf "$cmdbuf"
+    tar czf "$OUT/variants.tgz" -C /tmp var ;;
 12) run 300 python3 -m hrljax.cli run cq_lambda_advisor_sweep --quiet --out gpu_results/cq_lambda_advisor_sweep
     run $((585 - SECONDS)) python3 -m hrljax.cli run itbf_wall_following --quiet --out gpu_results/itbf_wall_following ;;
 10) python3 -c "import lzma, sys, tarfile; tarfile.open(fileobj=lzma.open(sys.stdin.buffer), mode='r|').extractall('/tmp/site')" \
