@@ -1079,6 +1079,31 @@ def test_curves_name_up_to_30_cells_and_say_when_they_cannot(tmp_path, monkeypat
         assert n == 16 or "no legend for 31 cells" in title
 
 
+def test_a_long_legend_grows_the_figure_instead_of_squeezing_the_axes(tmp_path, monkeypatch):
+    """From a walkthrough: mint_sorting_feedback over two questioned actions (12 cells) drew
+    Fig. 9's axes as a strip above a legend of 12 rows, and the paper's threshold label ran
+    out of them into the legend. A legend under the axes now adds its height to the figure:
+    the axes of 16 cells are as tall as those of one, in a [[figure]] and in curves.png."""
+    def heights(fig):  # inches
+        return [round(ax.get_position().height * fig.get_figheight(), 2) for ax in fig.axes if ax.get_visible()
+                and ax.axison]
+
+    got = {}
+    for n in (1, 16):
+        seen = saved_figures(monkeypatch, heights)
+        f = tmp_path / f"sweep{n}.toml"
+        alphas = ", ".join(f"{0.01 * (i + 1):.2f}" for i in range(n))
+        f.write_text(TINY.replace("replicates = 2", "replicates = 1").replace("episodes = 3", "episodes = 2")
+                     .replace('name = "q_lambda"\n', f'name = "q_lambda"\nalpha = [{alphas}]\n')
+                     + '[[figure]]\nname = "dur"\nmetric = "duration_s"\n')
+        assert main(["run", str(f), "--quiet", "--out", str(tmp_path / f"o{n}")]) == 0
+        got[n] = seen
+        monkeypatch.undo()
+    for name in ("dur.png", "curves.png"):
+        one, many = got[1][name], got[16][name]
+        assert len(one) == len(many) and all(abs(m - o) < 0.15 * o for o, m in zip(one, many)), (name, one, many)
+
+
 def test_a_threshold_claim_is_one_dotted_line_per_colour_of_its_cells(tmp_path, monkeypatch):
     """From a user walkthrough: a paper's episodes-to-threshold about one condition, whose two
     cells (two eval policies: one colour, two markers) took turns in that one colour, came out

@@ -104,6 +104,20 @@ def legend_columns(fig, labels, fontsize: float = 8, most: int = 4) -> int:
     return max(1, min(most, len(labels), line_width(fig, fontsize) // per_column))
 
 
+def legend_below(fig, handles, labels, key: str = "", size: float = 8) -> float:
+    """A figure-wide legend under the axes, in as many columns as fit across ``fig``, which
+    grows by the legend's height so that the axes keep theirs (a fixed height let twelve
+    cells' rows squeeze the curves to a strip). Returns the share of the new height it takes,
+    the bottom of ``tight_layout``'s rect."""
+    ncol = legend_columns(fig, labels, size)
+    rows = int(np.ceil(len(handles) / ncol)) + bool(key)
+    height = 0.1 + 0.17 * size / 8 * rows  # inches: a row of handles and text, and the margin under it
+    fig.set_figheight(fig.get_figheight() + height)
+    fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=size, frameon=False,
+               title=key or None, title_fontsize=size)
+    return height / fig.get_figheight()
+
+
 def cells_with_runs(cells, runs: pd.DataFrame):
     """Those of ``cells`` that ``runs`` has rows of (a folder still running has some without),
     so that colours, markers and paper lines are of the cells drawn; all of them if none has."""
@@ -227,6 +241,10 @@ def claim_colours(targets, colour: dict[int, str]) -> list[str]:
     return list(dict.fromkeys(colour[c["index"]] for c in targets))
 
 
+PAPER_LABEL = "paper-label"  # the gid of the labels stack_labels writes
+LABEL_GROUND = {"boxstyle": "square,pad=0.05", "facecolor": "white", "alpha": 0.75, "linewidth": 0}  # text over curves
+
+
 def draw_threshold_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: int, shown, level: bool = True) -> bool:
     """The paper's episodes to a threshold of ``metric`` (a ``table.thresholds`` entry) as a
     dotted vertical line at that episode in the colour of each cell it is about, its level as
@@ -254,7 +272,8 @@ def draw_threshold_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: in
         if level:
             ax.axhline(t.value, color="grey", ls=":", lw=0.8)
         ax.annotate(f"paper: {claim.value:g} to {t.name}", (claim.value, 1.0), xycoords=("data", "axes fraction"),
-                    xytext=(3, -3), textcoords="offset points", fontsize=7, ha="left", va="top", rotation=90)
+                    xytext=(3, -3), textcoords="offset points", fontsize=7, ha="left", va="top", rotation=90,
+                    bbox=LABEL_GROUND)  # it runs down over the curves
     if past:
         # at the axes' right end on the x axis's label's line, or under it where the two would
         # overprint (a narrow panel of curves.png): over no data and no title, whatever the layout
@@ -268,9 +287,6 @@ def draw_threshold_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: in
 
 
 
-PAPER_LABEL = "paper-label"  # the gid of the labels stack_labels writes
-
-
 def stack_labels(ax, labels: list[tuple], x: float, size: float = 7.0, dx: float = 0.0) -> None:
     """Each ``(value, text)`` or ``(value, text, colour)`` written just above its line at ``x``
     (ending ``dx`` points right of it: left of a marker there), highest first, pushed down
@@ -279,8 +295,7 @@ def stack_labels(ax, labels: list[tuple], x: float, size: float = 7.0, dx: float
     for value, text, *col in labels:
         ax.annotate(text, (x, value), xytext=(dx, 0), textcoords="offset points", fontsize=size, ha="right",
                     color=col[0] if col else "black",
-                    va="bottom", gid=PAPER_LABEL,  # on a light ground: it often sits over the curves
-                    bbox={"boxstyle": "square,pad=0.05", "facecolor": "white", "alpha": 0.75, "linewidth": 0})
+                    va="bottom", gid=PAPER_LABEL, bbox=LABEL_GROUND)  # it often sits over the curves
     place_labels(ax)
 
 
@@ -363,12 +378,10 @@ def episode_figure(ctx, runs: pd.DataFrame, fig_spec) -> None:
     ax.set_ylabel(fig_spec.ylabel or fig_spec.metric)
     ax.grid(alpha=0.3)
     handles, labels = ax.get_legend_handles_labels()
-    if handles:  # below the axes: "best" still covered curves
-        ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.2), frameon=False,
-                  ncol=legend_columns(fig, labels), title=key or None, title_fontsize=8)
+    bottom = legend_below(fig, handles, labels, key) if handles else 0.0  # below the axes: "best" covered curves
     ax.set_zorder(1)
     ax.patch.set_visible(False)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, bottom, 1, 1))
     fit_labels(fig)
     fig.savefig(ctx.out / fig_spec.file, dpi=120, bbox_inches="tight")
 
@@ -488,12 +501,7 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
     handles, labels = axes.flat[0].get_legend_handles_labels()
     bottom = 0.0
     if handles and len(handles) <= MAX_CELLS_IN_LEGEND:
-        size = 8 if len(handles) <= 12 else 6.5
-        ncol = legend_columns(fig, labels, size)
-        fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=size, frameon=False,
-                   title=key or None, title_fontsize=size)
-        rows = int(np.ceil(len(handles) / ncol)) + bool(key)
-        bottom = (0.1 + 0.17 * size / 8 * rows) / fig.get_figheight()  # the legend's rows (inches) below the axes
+        bottom = legend_below(fig, handles, labels, key, 8 if len(handles) <= 12 else 6.5)
     rec, changed = ctx.record, settings_line(ctx, fig, 10, lines=2)
     row_name = ctx.trial_row() + "s"
     keys = ([f"dashed, or a diamond where the window is one {ctx.row_label()}: the paper's number over the "
