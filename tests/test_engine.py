@@ -519,6 +519,12 @@ def test_notebook_reads_name_what_exists_and_add_fixed_settings(tmp_path):
         per_run_stats(ctx, runs.drop(columns="cell"))
     with pytest.raises(ResultsError, match="is a file, not a results folder"):
         Context.load(out / "summary.csv")
+    import shutil
+
+    record = tmp_path / "record"  # a folder kept as docs/records keeps it: tables, no runs.parquet
+    shutil.copytree(out, record, ignore=shutil.ignore_patterns("runs.parquet", "done.parquet"))
+    with pytest.raises(ResultsError, match="keeps its tables but not its runs .*rerun its experiment"):
+        Context.load(record).runs()
     # NumPy values as overrides (a notebook's np.linspace) are the Python values they hold
     as_numpy = load_spec(tiny(), overrides={"learner.alpha": np.array([0.05, 0.1]), "trial.episodes": np.int64(4)})
     assert as_numpy.overrides == ["learner.alpha=[0.05, 0.1]", "trial.episodes=4"]

@@ -59,11 +59,14 @@ def test_cq_lambda_notebook(tmp_path, monkeypatch):
 
 @pytest.mark.slow
 def test_mint_notebook(tmp_path):
-    for name in ("mint_kitchen_subgoals", "mint_kitchen_advice", "mint_kitchen_feedback"):
+    """Three of the four experiments' folders: the notebook draws those and names the one left
+    out (a missing folder stopped it at its first cell)."""
+    for name in ("mint_kitchen_subgoals", "mint_kitchen_advice", "mint_sorting_feedback"):
         tiny_run(name, tmp_path / name, "trial.episodes=6", "trial.n_eval=2")
-    tiny_run("mint_sorting_feedback", tmp_path / "mint_sorting_feedback", "trial.episodes=6", "trial.n_eval=2")
     nb = execute("mint.ipynb", {"HRLJAX_MINT_RESULTS": str(tmp_path)})
     assert images(nb) >= 1
+    said = "".join(o.get("text", "") for o in nb.cells[1].outputs)
+    assert "left out:" in said and "run `hrljax run mint_kitchen_feedback` first" in said, said
 
 
 @pytest.mark.slow

@@ -453,6 +453,9 @@ def load_runs(out: Path, cell_ids: dict[int, int], replicates: int, columns: lis
         progress = (f"; {len(saved)} chunk{'s' if len(saved) != 1 else ''} of runs in progress "
                     f"{'are' if len(saved) != 1 else 'is'} saved at a checkpoint ({PARTIAL}/): rerun the "
                     "experiment's command into this folder to continue") if saved else ""
+        if not saved and not runs_dir.exists() and (Path(out) / TABLES[0]).exists():
+            raise ResultsError(f"{out} keeps its tables but not its runs (no {RUNS}/: a record in docs/records/, "
+                               "or a copy made without them); rerun its experiment into a folder to read runs")
         raise ResultsError(f"{out} has no finished runs yet (no {RUNS}/part-*.parquet){progress}")
     need = None if columns is None else sorted(set(columns) | {"cell_id", "replicate", "episode"})
     df = pd.concat([read_part(p, need).to_pandas() for p in parts], ignore_index=True)
