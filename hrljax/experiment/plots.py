@@ -286,7 +286,6 @@ def draw_threshold_claims(ax, ctx, metric: str, colour: dict[int, str], n_ep: in
     return drawn
 
 
-
 def stack_labels(ax, labels: list[tuple], x: float, size: float = 7.0, dx: float = 0.0) -> None:
     """Each ``(value, text)`` or ``(value, text, colour)`` written just above its line at ``x``
     (ending ``dx`` points right of it: left of a marker there), highest first, pushed down

@@ -51,9 +51,9 @@ recursion, and stated here because they change numbers):
   ``k = 1`` although it updates ``s[0]``: we start it from the newest item's estimate and
   run both recursions down to the item being updated, as step 9 does ("for k = m-1, ...,
   j"). ``bootstrap = "own"`` mixes in item k's own estimate instead, the other way of
-  making the indices agree; in our runs the two learn alike over all nine laps (every
-  interval of punishments per lap, the unseen lap included, overlapping), while in the unseen lap one of the four pairs
-  of cells differs: at M = 10 with observers evaluated, 42.5 [39.2, 46.2] punishments
+  making the indices agree; in our runs the two learn alike over the nine laps taken
+  together (every interval of the mean punishments per lap, the unseen lap's included,
+  overlapping), while in the unseen lap alone one of the four pairs of cells differs: at M = 10 with observers evaluated, 42.5 [39.2, 46.2] punishments
   with ``next`` against 62.5 [46.8, 73.5] with ``own``, at 4 robots a cell
   (``experiments/itbf_readings.toml``, ``docs/modelling.md``).
 * ``Delta Q^l ... for all l = 1..N``: the decision policies. Observation policies are
