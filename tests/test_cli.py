@@ -1011,7 +1011,8 @@ def test_bench_times_one_program_and_says_which(tmp_path, capsys):
 
 def test_progress_of_runs_in_segments_ends_at_the_whole_count():
     """A chunk of 4 runs saved every tenth of its episodes advanced the bar by 0.4 ten times:
-    3.9999999999999996 of 4, shown as '3/4' (a walkthrough saw '11/12' at the end)."""
+    3.9999999999999996 of 4, shown as '3/4' (a walkthrough saw '11/12' at the end). And chunks
+    minutes apart have an eta (rich's speed read the last 30 s alone: '-:--:--' throughout)."""
     import io
 
     from rich.console import Console
@@ -1023,6 +1024,13 @@ def test_progress_of_runs_in_segments_ends_at_the_whole_count():
             bar.advance(4 * 10 / 100)  # n * length / episodes, as run_segments advances it
         assert sum([4 * 10 / 100] * 10) != 4  # the float sum the bar was given
         assert bar.p.tasks[0].completed == 4
+    with Progress(console=Console(file=io.StringIO(), width=120)).bar(4) as bar:  # chunks of minutes: an eta
+        clock = [1000.0]
+        bar.p.get_time = lambda: clock[0]
+        bar.advance(1)
+        clock[0] += 120.0  # IT_bf's chunks: two minutes each, past rich's 30 s window, which gave no eta
+        bar.advance(1)
+        assert bar.p.tasks[0].time_remaining == pytest.approx(240.0)
 
 
 def test_a_setting_of_the_other_backend_is_said_to_change_nothing(capsys):
@@ -1160,6 +1168,80 @@ def test_curves_of_a_folder_still_running_style_the_cells_drawn(tmp_path, monkey
     one = some[(some["replicate"] == 0) | (some["cell"] == some["cell"].min())]  # one cell has 1 run of 2
     assert plots.runs_per_cell(ctx, one) == "1 to 2 of 2 runs per cell" and plots.runs_per_cell(ctx, some) == \
         plots.runs_per_cell(ctx) == "2 runs per cell"
+
+
+def test_a_ctrl_c_while_a_chunk_runs_stops_once_it_is_written(tmp_path, monkeypatch, capsys):
+    """From a walkthrough of itbf_readings: a Ctrl-C while a chunk of runs was computed was
+    raised as soon as Python ran again, before the finished chunk was written, and its minutes
+    of runs were computed again by the rerun. It is now answered at once and raised once the
+    chunk is saved; with checkpoints, once the piece under way is saved."""
+    import signal
+
+    from hrljax.core.ctrl_c import CTRL_C
+    from hrljax.experiment.runner import Program
+
+    f = tmp_path / "f.toml"
+    f.write_text(TINY)
+    call = Program.__call__
+
+    def then_ctrl_c(self, host):
+        metrics = call(self, host)
+        CTRL_C.handler(signal.SIGINT, None)  # as Python runs it when XLA's call returns
+        return metrics
+
+    monkeypatch.setattr(Program, "__call__", then_ctrl_c)
+    assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "o"), "--chunk-size", "1"]) == 130
+    err = capsys.readouterr().err
+    assert "Ctrl-C: stopping when the compile or chunk of runs under way returns" in err
+    assert f"interrupted: 1 of 2 runs are saved in {tmp_path / 'o'}" in err, err  # the chunk under way: kept
+    monkeypatch.undo()
+    from hrljax.experiment.results import ResultStore
+
+    save = ResultStore.save_partial  # in pieces: a Ctrl-C while a piece runs stops at its save
+    pieces = []
+
+    def ctrl_c_then_save(self, *args):
+        pieces.append(args[4])
+        if len(pieces) == 1:
+            CTRL_C.handler(signal.SIGINT, None)
+        return save(self, *args)
+
+    monkeypatch.setattr(ResultStore, "save_partial", ctrl_c_then_save)
+    f.write_text(TINY.replace("episodes = 3", "episodes = 4"))
+    assert main(["run", str(f), "--quiet", "--out", str(tmp_path / "p"), "--chunk-size", "2",
+                 "--checkpoint-every", "2"]) == 130
+    err = capsys.readouterr().err
+    assert pieces == [2] and "runs in progress" in err.replace("\n", " "), err
+
+
+def test_two_ctrl_cs_at_once_while_a_chunk_is_saved_are_one(tmp_path):
+    """`timeout -s INT` signals the process and then its group: two SIGINTs at once. Inside
+    ``CTRL_C.saving`` the second was taken for 'Ctrl-C again' and stopped the process before
+    the chunk under way was written; they are one Ctrl-C, raised once the chunk is saved."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    probe = tmp_path / "probe.py"
+    probe.write_text("import hashlib, time\nfrom hrljax.core.ctrl_c import CTRL_C\nwith CTRL_C:\n    try:\n"
+                     "        with CTRL_C.saving():\n            print('in', flush=True)\n"
+                     "            t0 = time.time()\n            while time.time() - t0 < 4:  # C calls, and Python between\n"
+                     "                hashlib.pbkdf2_hmac('sha256', b'x', b'y', 3_000_000)  # seconds, no GIL\n"
+                     "            print('saved', flush=True)\n"
+                     "    except KeyboardInterrupt:\n        print('stopped after saving', flush=True)\n")
+    proc = subprocess.Popen([sys.executable, str(probe)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert proc.stdout.readline() == "in\n"
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.05)  # as timeout sends them (the watcher reads each alone; it then waits out its patience)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0 and out == "saved\nstopped after saving\n", (out, err)
+    assert "Ctrl-C: stopping when the compile or chunk of runs under way returns" in err and "again" not in \
+        err.replace("(Ctrl-C again to stop now)", ""), err
 
 
 def test_ctrl_c_latch_restores_the_handlers_and_hides_only_the_ctrl_c_it_raises_again():

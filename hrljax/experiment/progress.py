@@ -9,6 +9,9 @@ from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsed
 from rich.progress import Progress as RichProgress
 
 
+SPEED_WINDOW_S = 7 * 24 * 3600.0  # the eta's speed: the runs done over the time since the first chunk ended
+
+
 class _Bar:
     def __init__(self, rich_progress: RichProgress | None, task):
         self.p, self.task = rich_progress, task
@@ -45,6 +48,8 @@ class Progress:
             TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("runs"),
             TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn(),
         )
-        with RichProgress(*columns, console=self.console, transient=False) as p:
+        # rich estimates the speed from the bar's moves of the last 30 s alone, and a chunk of
+        # runs can take minutes (IT_bf's two): its eta never showed. From every move, instead.
+        with RichProgress(*columns, console=self.console, transient=False, speed_estimate_period=SPEED_WINDOW_S) as p:
             task = p.add_task("starting", total=total)
             yield _Bar(p, task)

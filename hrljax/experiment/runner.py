@@ -464,6 +464,7 @@ def run_segments(program: Program, host_inputs, store: ResultStore, group_index:
             if jax.process_index() == 0:
                 store.save_partial(group_index, *ids, program.chunk, start, host_carry, parts[0])
             log(f"  {n} runs: episode {start} of {episodes} saved ({time.strftime('%H:%M:%S')})")
+            CTRL_C.check()  # a Ctrl-C during this piece: its runs are saved, stop here (CTRL_C.saving)
         bar.advance(n * length / episodes)
     return {k: np.concatenate([p[k] for p in parts], axis=1) for k in parts[-1]}
 
@@ -506,25 +507,26 @@ def run_group(grid: Grid, group: Group, todo: list[tuple[int, int]], pieces, mes
     bounds += [(start, min(size, len(inputs) - start)) for start in range(first_n, len(inputs), size)]
     for start, n in bounds:
         CTRL_C.check()  # one that a callback swallowed while compiling or writing
-        t0 = time.perf_counter()
-        host = inputs.chunk(start, program.chunk, n)
-        if pieces is None:
-            metrics = program(host)
-            bar.advance(n)
-        else:
-            ids = inputs.ids(start, n)
-            metrics = run_segments(program, host, store, group.index, ids, comps["trial"].static["episodes"],
-                                   bar, n, log)
-        metrics = {k: v[:n] for k, v in metrics.items()}
-        timing.run_s += time.perf_counter() - t0
-        timing.runs_done += n
-        steps = (timing.agent_steps or 0.0) + agent_steps(comps["trial"], metrics)
-        timing.agent_steps = steps or None  # None: a trial without a steps metric
-        if jax.process_index() == 0:
-            result.nonfinite_runs += store.write_chunk(group.index, inputs.cells(start, n),
-                                                       inputs.reps[start:start + n], metrics)
-            if pieces is not None:
-                store.drop_partial(group.index, *ids)
+        with CTRL_C.saving():  # a Ctrl-C from here on stops once the chunk is written, not before
+            t0 = time.perf_counter()
+            host = inputs.chunk(start, program.chunk, n)
+            if pieces is None:
+                metrics = program(host)
+                bar.advance(n)
+            else:
+                ids = inputs.ids(start, n)
+                metrics = run_segments(program, host, store, group.index, ids, comps["trial"].static["episodes"],
+                                       bar, n, log)
+            metrics = {k: v[:n] for k, v in metrics.items()}
+            timing.run_s += time.perf_counter() - t0
+            timing.runs_done += n
+            steps = (timing.agent_steps or 0.0) + agent_steps(comps["trial"], metrics)
+            timing.agent_steps = steps or None  # None: a trial without a steps metric
+            if jax.process_index() == 0:
+                result.nonfinite_runs += store.write_chunk(group.index, inputs.cells(start, n),
+                                                           inputs.reps[start:start + n], metrics)
+                if pieces is not None:
+                    store.drop_partial(group.index, *ids)
 
 
 def run_experiment(spec: ExperimentSpec | str | Path, opts: RunOptions | None = None, console=None) -> RunResult:
