@@ -53,10 +53,10 @@ recursion, and stated here because they change numbers):
   j"). ``bootstrap = "own"`` mixes in item k's own estimate instead, the other way of
   making the indices agree; in our runs the two learn alike over the nine laps taken
   together (every interval of the mean punishments per lap, the unseen lap's included,
-  overlapping), while in the unseen lap alone one of the four pairs of cells differs: at
-  M = 10 with observers evaluated, 42.5 [39.2, 46.2] punishments with ``next`` against
-  62.5 [46.8, 73.5] with ``own``, at 4 robots a cell
-  (``experiments/itbf_readings.toml``, ``docs/modelling.md``).
+  overlapping), while in the unseen lap alone one of the four pairs of cells has its
+  intervals apart: at M = 10 with observers evaluated, 42.5 [39.2, 46.2] punishments with
+  ``next`` against 62.5 [46.8, 73.5] with ``own``, at 4 robots a cell, a lead and no
+  finding (paired t p = 0.11; ``experiments/itbf_readings.toml``, ``docs/modelling.md``).
 * ``Delta Q^l ... for all l = 1..N``: the decision policies. Observation policies are
   updated the same way (``evaluate_observers``, on by default), so that a policy joining
   the decision pool arrives with an evaluation of its intervals instead of its initial
