@@ -137,7 +137,8 @@ def cmd_show(args) -> int:
         print(f"paper: {spec.paper}")
     if spec.description:
         print(spec.description.strip())
-    print(f"\n{len(grid.cells)} cells x {spec.replicates} replicates = {grid.n_runs} runs, "
+    print(f"\n{len(grid.cells)} cell{'s' if len(grid.cells) != 1 else ''} x {spec.replicates} replicates = "
+          f"{grid.n_runs} runs, "
           f"{len(grid.groups)} compiled program(s), seed {spec.seed}")
     for a in grid.axes:
         column = f" (column '{a.column}' of the tables)" if a.column != a.path else ""

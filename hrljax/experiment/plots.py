@@ -155,8 +155,12 @@ def mark_row_spans(ax, ctx) -> None:
     xlim = ax.get_xlim()  # drawn after the curves: the span does not widen their axis
     for lo, hi, label in ctx.row_spans():
         ax.axvspan(lo, hi, color="0.85", alpha=0.6, lw=0, zorder=0)
-        ax.text((lo + min(hi, xlim[1])) / 2, 0.98, label, transform=ax.get_xaxis_transform(), ha="center",
-                va="top", fontsize=7, color="0.3")
+        # a span at the axis's end (IT_bf's one unseen lap, narrower than its name): its name ends
+        # there, inside the axes, rather than centred on it and out over the edge
+        at_end = hi >= xlim[1]
+        ax.text(xlim[1] if at_end else (lo + hi) / 2, 0.98, label + (" " if at_end else ""),
+                transform=ax.get_xaxis_transform(), ha="right" if at_end else "center", va="top", fontsize=7,
+                color="0.3")
     ax.set_xlim(xlim)
 
 
@@ -492,7 +496,7 @@ def learning_curves(ctx, runs: pd.DataFrame, path=None) -> None:
         means, thresholds = draw_claims(ax, ctx, m, colour, int(runs["episode"].max()), cells)
         any_means, any_thresholds = any_means or means, any_thresholds or thresholds
         unit = ctx.metric_info.get(m, {}).get("unit")
-        ax.set_title(m + (f" ({unit})" if unit else ""), fontsize=10)
+        ax.set_title(m + (f" ({unit})" if unit and not m.endswith(f"_{unit}") else ""), fontsize=10)  # not "duration_s (s)"
         mark_row_spans(ax, ctx)
         ax.grid(alpha=0.3)
     for ax in list(axes.flat)[len(metrics):]:
