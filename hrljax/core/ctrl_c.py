@@ -94,7 +94,8 @@ class _CtrlC:
 
     def _watch(self, r: int) -> None:
         """Woken by every signal: a Ctrl-C the main thread has not acted on within
-        ``PATIENCE_S`` (it is inside a compile) is said to wait for it; another then stops
+        ``PATIENCE_S`` (it is inside a compile) is said to wait for it; another, once that is
+        said (here, or by the handler inside :meth:`saving`) and ``AGAIN_S`` has passed, stops
         the process now."""
         first = True  # each Ctrl-C writes a byte to the wakeup pipe
         while True:
