@@ -158,9 +158,9 @@ def mark_row_spans(ax, ctx) -> None:
         # a span at the axis's end (IT_bf's one unseen lap, narrower than its name): its name ends
         # there, inside the axes, rather than centred on it and out over the edge
         at_end = hi >= xlim[1]
-        ax.text(xlim[1] if at_end else (lo + hi) / 2, 0.98, label + (" " if at_end else ""),
-                transform=ax.get_xaxis_transform(), ha="right" if at_end else "center", va="top", fontsize=7,
-                color="0.3")
+        ax.annotate(label, (xlim[1] if at_end else (lo + hi) / 2, 0.98), xycoords=ax.get_xaxis_transform(),
+                    xytext=(-2 if at_end else 0, 0), textcoords="offset points", ha="right" if at_end else "center",
+                    va="top", fontsize=7, color="0.3")
     ax.set_xlim(xlim)
 
 
