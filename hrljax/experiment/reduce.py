@@ -132,7 +132,7 @@ class Context:
         rest = "" if block == 1 else f" of {block} episodes"
         if n is None:
             return f"{unit}{rest}"
-        trial = self._trial_class()
+        trial = self._component_class("trial")
         note = trial.rows_note(settings, n) if trial is not None else ""
         return f"{n:,} {unit}{'s' if n != 1 else ''}{rest}{note}"
 
@@ -143,21 +143,20 @@ class Context:
 
     def trial_row(self) -> str:
         """What one row of the trial's metrics is (``Trial.row``: an episode, a lap)."""
-        trial = self._trial_class()
+        trial = self._component_class("trial")
         return trial.row if trial is not None else "episode"
 
     def length_settings(self) -> set[str]:
         """The settings that set how long a run or an episode is (``Trial.length_settings``:
         ``trial.episodes``; ``Env.length_settings``: ``env.max_actions``)."""
-        trial, env = self._trial_class(), self._component_class("env")
-        return ({f"trial.{s}" for s in trial.length_settings} if trial is not None else set()) | (
-            {f"env.{s}" for s in env.length_settings} if env is not None else set())
+        return {f"{kind}.{s}" for kind in ("trial", "env") if (cls := self._component_class(kind)) is not None
+                for s in cls.length_settings}
 
     def row_spans(self) -> list[tuple[float, float, str]]:
         """The stretches of rows figures shade (``Trial.row_spans``): every cell's, each named
         once; where cells differ (a grid over ``trial.laps`` moves the unseen laps), a span
         that only some cells have says which in its label."""
-        trial = self._trial_class()
+        trial = self._component_class("trial")
         if trial is None or not self.cells:
             return []
         per_cell = [tuple(trial.row_spans(c["settings"])) for c in self.cells]
@@ -169,9 +168,6 @@ class Context:
             out.append((span[0], span[1], f"{span[2]} (cell{'s' if len(having) > 1 else ''} "
                                           f"{', '.join(map(str, having))})"))
         return out
-
-    def _trial_class(self):
-        return self._component_class("trial")
 
     def _component_class(self, kind: str):
         from hrljax.core import registry

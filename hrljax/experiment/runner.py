@@ -326,7 +326,7 @@ class Inputs:
         """Inputs of runs ``[start, start + n)`` (``n`` = ``size`` or up to the last run),
         padded to ``size`` by repeating the last of them."""
         n = min(size, len(self) - start) if n is None else n
-        idx = np.minimum(np.arange(start, start + size), start + n - 1)
+        idx = start + padded_rows(n, size)
         params = self.group.stacked_params(self.rows[idx])
         return (
             np.full(size, self.seed, np.uint32),
@@ -444,9 +444,10 @@ def run_segments(program: Program, host_inputs, store: ResultStore, group_index:
         fits = [(a.shape[1:], a.dtype) for a in saved.carry] == [(a.shape[1:], a.dtype)
                                                                  for a in jax.tree.leaves(shapes)]
         if fits:
-            leaves = [_padded(a, n, program.chunk) for a in saved.carry]
+            rows = padded_rows(n, program.chunk)
+            leaves = [a[rows] for a in saved.carry]
             carry = program.to_device(jax.tree.unflatten(jax.tree.structure(shapes), leaves))
-            parts, start = [{k: _padded(v, n, program.chunk) for k, v in saved.metrics.items()}], saved.next_episode
+            parts, start = [{k: v[rows] for k, v in saved.metrics.items()}], saved.next_episode
             anew = f" (saved as a batch of {saved.size}, now of {program.chunk})" if saved.size != program.chunk else ""
             log(f"  continuing {saved.path.name} from episode {start + 1}{anew}")
             bar.advance(n * start / episodes)
@@ -469,9 +470,10 @@ def run_segments(program: Program, host_inputs, store: ResultStore, group_index:
     return {k: np.concatenate([p[k] for p in parts], axis=1) for k in parts[-1]}
 
 
-def _padded(a: np.ndarray, n: int, size: int) -> np.ndarray:
-    """The first ``n`` rows of ``a`` (runs), padded to ``size`` by repeating the last."""
-    return a[np.minimum(np.arange(size), n - 1)]
+def padded_rows(n: int, size: int) -> np.ndarray:
+    """Rows ``0 .. n-1`` of a chunk of ``size`` runs, the padding repeating the last: how a
+    chunk is padded (:meth:`Inputs.chunk`), and a saved one padded anew (:func:`run_segments`)."""
+    return np.minimum(np.arange(size), n - 1)
 
 
 def run_group(grid: Grid, group: Group, todo: list[tuple[int, int]], pieces, mesh: Mesh, store: ResultStore,
